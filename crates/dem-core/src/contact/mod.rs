@@ -1,0 +1,59 @@
+//! The contact law, composed of small parts (in the spirit of LAMMPS' `GranularModel`):
+//!
+//! * [`normal`]: linear spring–dashpot F_n = k_n δ + γ_n δ̇, optionally clipped at zero;
+//! * [`tangential`]: Cundall–Strack spring with history ξ, dashpot and Coulomb cap.
+//!
+//! The tangential part is compiled in or out of the force kernels by a const generic
+//! (`FRICTION`), chosen once per call to `step`: a frictionless scene stores no history and does
+//! no torque work.
+//!
+//! Conventions for a pair (i, j): n = (x_i − x_j)/|x_i − x_j| points from j to i, the overlap is
+//! δ = r_i + r_j − |x_i − x_j|, and the relative velocity of i's surface with respect to j's at the
+//! contact point is v_rel = v_i − v_j − (r_i ω_i + r_j ω_j) × n. A wall is a body with r_j = 0,
+//! v_j = ω_j = 0 and n pointing from the wall into the particle.
+
+pub mod normal;
+pub mod tangential;
+
+use crate::material::ContactLaw;
+use crate::particles::Vec3;
+
+/// Force and torques of one contact.
+#[derive(Debug, Clone, Copy)]
+pub struct ContactOutput {
+    /// Force on particle i (the partner receives the negative), N.
+    pub force: Vec3,
+    /// n × F_t, N (torque on i is −r_i n × F_t, on j is −r_j n × F_t).
+    pub n_cross_ft: Vec3,
+    /// Normal force magnitude (positive = repulsive), N.
+    pub fn_mag: f64,
+}
+
+/// Evaluates one contact with unit normal `n`, overlap `delta` > 0 and relative velocity `vrel`,
+/// damping `gamma_n` for this pair's reduced mass, updating the tangential history `hist`.
+#[inline(always)]
+pub fn evaluate<const FRICTION: bool>(
+    law: &ContactLaw,
+    n: &Vec3,
+    delta: f64,
+    vrel: &Vec3,
+    gamma_n: f64,
+    hist: &mut Vec3,
+    dt: f64,
+) -> ContactOutput {
+    let vn = vrel.dot(n);
+    let fn_mag = normal::force(law, delta, vn, gamma_n);
+    let mut force = n * fn_mag;
+    let mut n_cross_ft = Vec3::zeros();
+    if FRICTION {
+        let vt = vrel - n * vn;
+        let ft = tangential::force(law, n, &vt, gamma_n * law.gamma_t_ratio, fn_mag, hist, dt);
+        force += ft;
+        n_cross_ft = n.cross(&ft);
+    }
+    ContactOutput {
+        force,
+        n_cross_ft,
+        fn_mag,
+    }
+}

@@ -1,0 +1,27 @@
+//! Normal contact: linear spring–dashpot (Maza et al. 2013, Eq. 5; Cundall & Strack 1979).
+//!
+//! F_n = k_n δ + γ_n δ̇ along n, with δ the overlap and δ̇ = −v_rel·n (> 0 while approaching).
+//! Unclipped, the law is exactly linear, so the restitution of an isolated contact is
+//! e = exp(−π ζ / √(1 − ζ²)). With `clip_attraction` the force is max(F_n, 0): the contact then
+//! releases when k_n δ + γ_n δ̇ first reaches zero, slightly before δ = 0, and the restitution is
+//! higher than the target (see the restitution tests for the exact value).
+
+use crate::material::ContactLaw;
+
+/// Normal force magnitude (positive pushes the bodies apart), N.
+/// `delta`: overlap (m); `vn`: normal relative velocity v_rel·n (m/s); `gamma_n`: damping (kg/s).
+#[inline(always)]
+pub fn force(law: &ContactLaw, delta: f64, vn: f64, gamma_n: f64) -> f64 {
+    let f = law.kn * delta - gamma_n * vn;
+    if law.clip {
+        f.max(0.0)
+    } else {
+        f
+    }
+}
+
+/// Elastic energy stored in the normal spring, J.
+#[inline]
+pub fn energy(law: &ContactLaw, delta: f64) -> f64 {
+    0.5 * law.kn * delta * delta
+}

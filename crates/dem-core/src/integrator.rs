@@ -1,0 +1,68 @@
+//! Time integration.
+//!
+//! Translation, velocity Verlet (Verlet 1967; Swope et al. 1982):
+//! ```text
+//! v(t+Δt/2) = v(t) + F(t)/m · Δt/2
+//! x(t+Δt)   = x(t) + v(t+Δt/2) Δt
+//! F(t+Δt)   = forces(x(t+Δt), v(t+Δt/2), ω(t+Δt/2))
+//! v(t+Δt)   = v(t+Δt/2) + F(t+Δt)/m · Δt/2
+//! ```
+//! Rotation, Fincham's leap-frog (Fincham 1992): the angular velocity lives at half steps,
+//! ω(t+Δt/2) = ω(t−Δt/2) + T(t)/I · Δt, and the orientation is advanced with it,
+//! q(t+Δt) = exp(½ Δt ω(t+Δt/2)) ⊗ q(t), then renormalised. For a sphere the inertia tensor is
+//! isotropic, so the space-frame form is exact and the orientation never feeds back into the
+//! forces: it is integrated only when a scene asks for orientations (`ORIENT`), and ω is only
+//! updated when torques exist (`FRICTION`).
+
+use crate::particles::Vec3;
+use nalgebra::UnitQuaternion;
+
+/// Slices of the particle arrays for one chunk of particles.
+pub(crate) struct KickDrift<'a> {
+    pub pos: &'a mut [Vec3],
+    pub vel: &'a mut [Vec3],
+    pub omega: &'a mut [Vec3],
+    pub orientation: &'a mut [UnitQuaternion<f64>],
+    pub force: &'a [Vec3],
+    pub torque: &'a [Vec3],
+    pub inv_mass: &'a [f64],
+    pub inv_inertia: &'a [f64],
+    pub ref_pos: &'a [Vec3],
+}
+
+/// First half kick, drift and rotation for one chunk; returns the largest squared displacement
+/// since the last neighbour-list build (m²).
+#[inline]
+pub(crate) fn kick_drift<const FRICTION: bool, const ORIENT: bool>(
+    c: KickDrift<'_>,
+    dt: f64,
+) -> f64 {
+    let half = 0.5 * dt;
+    let mut max_d2 = 0.0f64;
+    for k in 0..c.pos.len() {
+        let v = c.vel[k] + c.force[k] * (c.inv_mass[k] * half);
+        c.vel[k] = v;
+        let x = c.pos[k] + v * dt;
+        c.pos[k] = x;
+        if let Some(r) = c.ref_pos.get(k) {
+            max_d2 = max_d2.max((x - r).norm_squared());
+        }
+        if FRICTION {
+            c.omega[k] += c.torque[k] * (c.inv_inertia[k] * dt);
+        }
+        if ORIENT {
+            let q = UnitQuaternion::from_scaled_axis(c.omega[k] * dt) * c.orientation[k];
+            c.orientation[k] = UnitQuaternion::new_normalize(q.into_inner());
+        }
+    }
+    max_d2
+}
+
+/// Second half kick, v(t+Δt) = v(t+Δt/2) + F(t+Δt)/m · Δt/2.
+#[inline]
+pub(crate) fn kick(vel: &mut [Vec3], force: &[Vec3], inv_mass: &[f64], dt: f64) {
+    let half = 0.5 * dt;
+    for ((v, f), im) in vel.iter_mut().zip(force).zip(inv_mass) {
+        *v += f * (im * half);
+    }
+}

@@ -1,0 +1,34 @@
+//! # dem-core
+//!
+//! A soft-sphere Discrete Element Method engine: Cundall–Strack linear spring–dashpot contacts
+//! with tangential history and Coulomb friction, velocity-Verlet translation and Fincham leap-frog
+//! rotation, a cell-list/Verlet-skin broad phase and analytic walls (plane, cylinder, plate with a
+//! circular hole). f64 and SI units throughout.
+//!
+//! One physical idea per module:
+//! * [`material`]: parameters, restitution → damping, contact times, the time-step check;
+//! * [`contact`]: the contact law ([`contact::normal`], [`contact::tangential`]);
+//! * [`walls`]: wall geometry;
+//! * [`neighbor`]: cell list and Verlet list;
+//! * [`integrator`] (private): velocity Verlet and Fincham leap-frog;
+//! * [`simulation`]: the step pipeline and the public API.
+
+pub mod contact;
+pub mod error;
+mod forces;
+mod history;
+mod integrator;
+pub mod material;
+pub mod neighbor;
+pub mod particles;
+pub mod simulation;
+pub mod walls;
+
+pub use error::{DemError, Result};
+pub use forces::WallList;
+pub use material::{ContactTimes, Material};
+pub use particles::{Particles, Vec3};
+pub use simulation::{
+    BroadPhaseStats, ContactRecord, Energy, ParticleInit, SceneConfig, Simulation,
+};
+pub use walls::Wall;

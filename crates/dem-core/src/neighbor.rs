@@ -1,0 +1,216 @@
+//! Neighbour search: a cell list builds a Verlet list with a skin (Verlet 1967; Allen & Tildesley,
+//! *Computer Simulation of Liquids*, §5.3).
+//!
+//! Pairs (i, j) with |x_i − x_j| < r_i + r_j + s (skin s) are stored once (half list, j > i in
+//! storage order) in compressed rows: the partners of i are `j[start[i]..start[i+1]]`, ascending.
+//! The list stays valid until some particle has moved more than s/2 since the build, because two
+//! particles then close their gap by at most s. A transposed index (`t_start`, `t_slot`) lists for
+//! every j the slots (i, j) with i < j in ascending i, so per-particle force sums can be gathered in
+//! a fixed order whatever the number of threads.
+//!
+//! The cell grid (cells at least 2 r_max + s wide) is also what spatial sorting uses: storing
+//! particles in cell order keeps neighbours close in memory.
+
+use crate::particles::Vec3;
+
+/// A uniform grid of cells over the particles' bounding box, filled by counting sort.
+#[derive(Debug, Clone, Default)]
+pub struct CellGrid {
+    /// Lower corner of the grid, m.
+    pub origin: Vec3,
+    /// Cell edge, m.
+    pub cell: f64,
+    /// Cells along x, y, z.
+    pub dims: [usize; 3],
+    /// Particles of cell c are `items[cell_start[c]..cell_start[c+1]]` (ascending index).
+    pub cell_start: Vec<u32>,
+    /// Particle indices sorted by cell (stable).
+    pub items: Vec<u32>,
+    /// Cell of each particle.
+    pub cell_of: Vec<u32>,
+}
+
+impl CellGrid {
+    /// Builds a grid with cells at least `min_cell` wide over `pos`. The cell is enlarged when the
+    /// bounding box would need more than ~8 cells per particle (sparse scenes stay cheap).
+    pub fn build(pos: &[Vec3], min_cell: f64) -> Self {
+        let n = pos.len();
+        let mut lo = Vec3::repeat(f64::INFINITY);
+        let mut hi = Vec3::repeat(f64::NEG_INFINITY);
+        for p in pos {
+            lo = lo.inf(p);
+            hi = hi.sup(p);
+        }
+        if n == 0 {
+            lo = Vec3::zeros();
+            hi = Vec3::zeros();
+        }
+        let extent = hi - lo;
+        let max_cells = (8 * n + 64) as f64;
+        let mut cell = min_cell;
+        let count = |cell: f64| -> [usize; 3] {
+            let d = |e: f64| ((e / cell).floor() as usize).saturating_add(1);
+            [d(extent.x), d(extent.y), d(extent.z)]
+        };
+        let mut dims = count(cell);
+        while (dims[0] as f64) * (dims[1] as f64) * (dims[2] as f64) > max_cells {
+            let total = (dims[0] as f64) * (dims[1] as f64) * (dims[2] as f64);
+            cell *= (total / max_cells).cbrt().max(1.01);
+            dims = count(cell);
+        }
+        let ncell = dims[0] * dims[1] * dims[2];
+        let inv = 1.0 / cell;
+        let cell_of: Vec<u32> = pos
+            .iter()
+            .map(|p| {
+                let c = (p - lo) * inv;
+                let ix = (c.x as usize).min(dims[0] - 1);
+                let iy = (c.y as usize).min(dims[1] - 1);
+                let iz = (c.z as usize).min(dims[2] - 1);
+                (ix + dims[0] * (iy + dims[1] * iz)) as u32
+            })
+            .collect();
+        let mut cell_start = vec![0u32; ncell + 1];
+        for &c in &cell_of {
+            cell_start[c as usize + 1] += 1;
+        }
+        for c in 0..ncell {
+            cell_start[c + 1] += cell_start[c];
+        }
+        let mut fill = cell_start.clone();
+        let mut items = vec![0u32; n];
+        for (i, &c) in cell_of.iter().enumerate() {
+            items[fill[c as usize] as usize] = i as u32;
+            fill[c as usize] += 1;
+        }
+        CellGrid {
+            origin: lo,
+            cell,
+            dims,
+            cell_start,
+            items,
+            cell_of,
+        }
+    }
+
+    /// Cell coordinates of cell index `c`.
+    #[inline]
+    fn coords(&self, c: u32) -> [usize; 3] {
+        let c = c as usize;
+        let nx = self.dims[0];
+        let ny = self.dims[1];
+        [c % nx, (c / nx) % ny, c / (nx * ny)]
+    }
+}
+
+/// Half Verlet list in compressed rows plus its transpose.
+#[derive(Debug, Clone, Default)]
+pub struct NeighborList {
+    /// Row offsets, length n + 1.
+    pub start: Vec<u32>,
+    /// Partner of each slot (storage index, > row index).
+    pub j: Vec<u32>,
+    /// Transposed row offsets, length n + 1.
+    pub t_start: Vec<u32>,
+    /// Slots (i, j) with this particle as j, ascending in i.
+    pub t_slot: Vec<u32>,
+    /// Skin used for the build, m.
+    pub skin: f64,
+}
+
+impl NeighborList {
+    /// Number of stored pairs.
+    pub fn len(&self) -> usize {
+        self.j.len()
+    }
+
+    /// Whether no pairs are stored.
+    pub fn is_empty(&self) -> bool {
+        self.j.is_empty()
+    }
+
+    /// Row index i of every slot (for iteration over pairs).
+    pub fn rows(&self) -> impl Iterator<Item = (usize, std::ops::Range<usize>)> + '_ {
+        (0..self.start.len().saturating_sub(1))
+            .map(|i| (i, self.start[i] as usize..self.start[i + 1] as usize))
+    }
+
+    /// Builds the list for `pos`/`radius` with skin `skin` over `grid`.
+    pub fn build(pos: &[Vec3], radius: &[f64], skin: f64, grid: &CellGrid) -> Self {
+        let n = pos.len();
+        let mut start = Vec::with_capacity(n + 1);
+        let mut j = Vec::with_capacity(8 * n);
+        start.push(0u32);
+        let mut row: Vec<u32> = Vec::with_capacity(64);
+        for i in 0..n {
+            row.clear();
+            let xi = pos[i];
+            let ri = radius[i] + skin;
+            let [cx, cy, cz] = grid.coords(grid.cell_of[i]);
+            let range = |c: usize, d: usize| c.saturating_sub(1)..=(c + 1).min(d - 1);
+            for iz in range(cz, grid.dims[2]) {
+                for iy in range(cy, grid.dims[1]) {
+                    let base = grid.dims[0] * (iy + grid.dims[1] * iz);
+                    let xr = range(cx, grid.dims[0]);
+                    // Cells (x−1..x+1, iy, iz) are contiguous in the items array.
+                    let a = grid.cell_start[base + xr.start()] as usize;
+                    let b = grid.cell_start[base + xr.end() + 1] as usize;
+                    for &jj in &grid.items[a..b] {
+                        if (jj as usize) <= i {
+                            continue;
+                        }
+                        let cut = ri + radius[jj as usize];
+                        if (xi - pos[jj as usize]).norm_squared() < cut * cut {
+                            row.push(jj);
+                        }
+                    }
+                }
+            }
+            row.sort_unstable();
+            j.extend_from_slice(&row);
+            start.push(j.len() as u32);
+        }
+        let mut list = NeighborList {
+            start,
+            j,
+            t_start: Vec::new(),
+            t_slot: Vec::new(),
+            skin,
+        };
+        list.build_transpose(n);
+        list
+    }
+
+    fn build_transpose(&mut self, n: usize) {
+        let mut t_start = vec![0u32; n + 1];
+        for &jj in &self.j {
+            t_start[jj as usize + 1] += 1;
+        }
+        for k in 0..n {
+            t_start[k + 1] += t_start[k];
+        }
+        let mut fill = t_start.clone();
+        let mut t_slot = vec![0u32; self.j.len()];
+        // Rows in ascending i, so each column's slots come out ascending in i.
+        for (slot, &jj) in self.j.iter().enumerate() {
+            t_slot[fill[jj as usize] as usize] = slot as u32;
+            fill[jj as usize] += 1;
+        }
+        self.t_start = t_start;
+        self.t_slot = t_slot;
+    }
+}
+
+/// All pairs closer than r_i + r_j + skin by brute force (for tests and tiny scenes).
+pub fn brute_force_pairs(pos: &[Vec3], radius: &[f64], skin: f64) -> Vec<(u32, u32)> {
+    let mut out = Vec::new();
+    for i in 0..pos.len() {
+        for j in i + 1..pos.len() {
+            let cut = radius[i] + radius[j] + skin;
+            if (pos[i] - pos[j]).norm_squared() < cut * cut {
+                out.push((i as u32, j as u32));
+            }
+        }
+    }
+    out
+}

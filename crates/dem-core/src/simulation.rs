@@ -1,0 +1,782 @@
+//! The simulation: a scene (material, walls, gravity, Δt) plus particles, advanced by a visible
+//! pipeline each step:
+//!
+//! 1. integrator: half kick, drift, rotation (`integrator`);
+//! 2. broad phase: rebuild the Verlet list when the largest displacement exceeds half the skin,
+//!    carrying contact history by particle id, and every `sort_interval` steps re-sort storage by
+//!    cell (`neighbor`, `history`);
+//! 3. narrow phase: pair and wall contact forces (`forces`, `contact`, `walls`);
+//! 4. integrator: second half kick.
+//!
+//! What a scene does not use is compiled out: the kernels are instantiated per combination of
+//! `FRICTION` (μ > 0: history, torques and ω updates) and `ORIENT` (orientation output), chosen
+//! once per call to [`Simulation::step`]; absent walls have no lists and cost nothing.
+
+use crate::error::{check_range, DemError, Result};
+use crate::forces::{self, PairInputs, PairOutputs, Scratch, WallList};
+use crate::history;
+use crate::material::{
+    check_time_step, reduced_mass, ContactLaw, ContactTimes, Material, TimeStepVerdict,
+};
+use crate::neighbor::{CellGrid, NeighborList};
+use crate::particles::{Particles, Vec3};
+use crate::walls::Wall;
+use crate::{contact, integrator};
+use nalgebra::UnitQuaternion;
+use rayon::prelude::*;
+
+/// Particles per parallel work chunk (results do not depend on it).
+const CHUNK: usize = 1024;
+
+/// Everything about a scene except its particles.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SceneConfig {
+    /// Contact material of particles and walls.
+    pub material: Material,
+    /// Time step, s.
+    pub dt: f64,
+    /// Gravitational acceleration, m/s².
+    pub gravity: Vec3,
+    /// Integrate orientation quaternions (only needed when orientations are output).
+    pub track_orientation: bool,
+    /// Verlet skin as a fraction of the largest particle diameter (0.1–0.3 is typical).
+    pub skin_fraction: f64,
+    /// Steps between spatial re-sorts of particle storage (0 = never).
+    pub sort_interval: u64,
+    /// Walls, in the order their forces are added.
+    pub walls: Vec<Wall>,
+}
+
+impl SceneConfig {
+    /// A scene with `material` and time step `dt`, gravity −10 m/s² along z, no walls.
+    pub fn new(material: Material, dt: f64) -> Self {
+        SceneConfig {
+            material,
+            dt,
+            gravity: Vec3::new(0.0, 0.0, -10.0),
+            track_orientation: false,
+            skin_fraction: 0.15,
+            sort_interval: 1000,
+            walls: Vec::new(),
+        }
+    }
+
+    /// Validates the scene parameters.
+    pub fn validate(&self) -> Result<()> {
+        self.material.validate()?;
+        crate::error::check_positive("dt", self.dt)?;
+        for (k, g) in self.gravity.iter().enumerate() {
+            check_range(
+                &format!("gravity[{k}]"),
+                *g,
+                f64::MIN,
+                f64::MAX,
+                "a finite number",
+            )?;
+        }
+        check_range(
+            "skin_fraction",
+            self.skin_fraction,
+            0.0,
+            10.0,
+            "0 <= skin_fraction <= 10",
+        )?;
+        for w in &self.walls {
+            w.validate()?;
+        }
+        Ok(())
+    }
+}
+
+/// Initial state of one particle (SI units).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ParticleInit {
+    /// Centre, m.
+    pub position: Vec3,
+    /// Velocity, m/s.
+    pub velocity: Vec3,
+    /// Angular velocity, rad/s.
+    pub angular_velocity: Vec3,
+    /// Radius, m.
+    pub radius: f64,
+}
+
+impl ParticleInit {
+    /// A sphere of radius `radius` at rest at `position`.
+    pub fn at_rest(position: Vec3, radius: f64) -> Self {
+        ParticleInit {
+            position,
+            velocity: Vec3::zeros(),
+            angular_velocity: Vec3::zeros(),
+            radius,
+        }
+    }
+}
+
+/// One contact of the current state, for output and diagnostics.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ContactRecord {
+    /// Id of the particle.
+    pub i: u32,
+    /// Id of the partner particle, or the wall's kind code (−1 plane, −2 cylinder, −3 plate).
+    pub j: i64,
+    /// Index of the wall in the scene (for wall contacts).
+    pub wall: Option<usize>,
+    /// Overlap δ, m.
+    pub overlap: f64,
+    /// Normal force on i (positive = repulsive), N.
+    pub fn_mag: f64,
+    /// Magnitude of the tangential force, N.
+    pub ft_mag: f64,
+}
+
+/// Counters of the broad phase.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct BroadPhaseStats {
+    /// Neighbour-list builds.
+    pub rebuilds: u64,
+    /// Spatial re-sorts of storage.
+    pub sorts: u64,
+    /// Pairs in the current list.
+    pub pairs: usize,
+}
+
+/// A DEM simulation of spheres.
+pub struct Simulation {
+    cfg: SceneConfig,
+    law: ContactLaw,
+    friction: bool,
+    particles: Particles,
+    list: NeighborList,
+    pair_gamma: Vec<f64>,
+    pair_hist: Vec<Vec3>,
+    wall_lists: Vec<WallList>,
+    ref_pos: Vec<Vec3>,
+    bounds: Vec<usize>,
+    list_valid: bool,
+    forces_valid: bool,
+    steps: u64,
+    last_sort_step: u64,
+    min_mass: f64,
+    threads: usize,
+    pool: Option<rayon::ThreadPool>,
+    scratch: Scratch,
+    stats: BroadPhaseStats,
+}
+
+impl Simulation {
+    /// Creates an empty simulation of `cfg` run on `threads` threads (1 = no thread pool).
+    pub fn new(cfg: SceneConfig, threads: usize) -> Result<Self> {
+        cfg.validate()?;
+        if threads == 0 || threads > 1024 {
+            return Err(DemError::invalid(
+                "threads",
+                threads,
+                "1 <= threads <= 1024",
+            ));
+        }
+        let pool = if threads > 1 {
+            Some(
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .map_err(|e| {
+                        DemError::invalid(
+                            "threads",
+                            threads,
+                            format!("a count the OS can start ({e})"),
+                        )
+                    })?,
+            )
+        } else {
+            None
+        };
+        let law = ContactLaw::from_material(&cfg.material);
+        Ok(Simulation {
+            friction: cfg.material.has_friction(),
+            wall_lists: vec![WallList::default(); cfg.walls.len()],
+            cfg,
+            law,
+            particles: Particles::default(),
+            list: NeighborList::default(),
+            pair_gamma: Vec::new(),
+            pair_hist: Vec::new(),
+            ref_pos: Vec::new(),
+            bounds: vec![0],
+            list_valid: false,
+            forces_valid: false,
+            steps: 0,
+            last_sort_step: 0,
+            min_mass: f64::INFINITY,
+            threads,
+            pool,
+            scratch: Scratch::default(),
+            stats: BroadPhaseStats::default(),
+        })
+    }
+
+    /// The scene.
+    pub fn config(&self) -> &SceneConfig {
+        &self.cfg
+    }
+
+    /// The particles (read-only; storage order may change at rebuilds).
+    pub fn particles(&self) -> &Particles {
+        &self.particles
+    }
+
+    /// Number of threads.
+    pub fn threads(&self) -> usize {
+        self.threads
+    }
+
+    /// Steps taken.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// Simulated time, s.
+    pub fn time(&self) -> f64 {
+        self.steps as f64 * self.cfg.dt
+    }
+
+    /// Broad-phase counters.
+    pub fn stats(&self) -> BroadPhaseStats {
+        BroadPhaseStats {
+            pairs: self.list.len(),
+            ..self.stats
+        }
+    }
+
+    /// Contact time scales of particle–particle and particle–wall contacts for the lightest
+    /// particle present (or for a sphere of radius `r` when given).
+    pub fn contact_times(&self, r: Option<f64>) -> Option<(ContactTimes, ContactTimes)> {
+        let m = match r {
+            Some(r) => self.cfg.material.sphere_mass(r),
+            None if self.min_mass.is_finite() => self.min_mass,
+            None => return None,
+        };
+        let mat = &self.cfg.material;
+        Some((
+            mat.contact_times(reduced_mass(m, m)),
+            mat.contact_times(reduced_mass(m, f64::INFINITY)),
+        ))
+    }
+
+    /// Checks Δt against the contacts of the lightest particle (Ok with no particles).
+    pub fn time_step_verdict(&self) -> Result<Option<TimeStepVerdict>> {
+        match self.contact_times(None) {
+            None => Ok(None),
+            Some((pp, pw)) => {
+                let mut types = vec![("particle-particle", pp)];
+                if !self.cfg.walls.is_empty() {
+                    types.push(("particle-wall", pw));
+                }
+                check_time_step(self.cfg.dt, &types).map(Some)
+            }
+        }
+    }
+
+    /// Adds spheres (all validated first: on error nothing is added). Returns their ids.
+    pub fn add_particles(&mut self, init: &[ParticleInit]) -> Result<Vec<u32>> {
+        let mut min_mass = self.min_mass;
+        for (k, p) in init.iter().enumerate() {
+            let field = |q: &str| format!("particles[{k}].{q}");
+            for (q, v) in [
+                ("position", &p.position),
+                ("velocity", &p.velocity),
+                ("angular_velocity", &p.angular_velocity),
+            ] {
+                if !v.iter().all(|c| c.is_finite()) {
+                    return Err(DemError::invalid(
+                        field(q),
+                        format!("{:?}", v.as_slice()),
+                        "finite components",
+                    ));
+                }
+            }
+            crate::error::check_positive(&field("radius"), p.radius)?;
+            min_mass = min_mass.min(self.cfg.material.sphere_mass(p.radius));
+        }
+        let old = self.min_mass;
+        self.min_mass = min_mass;
+        if let Err(e) = self.time_step_verdict() {
+            self.min_mass = old;
+            return Err(e);
+        }
+        let orient = self.cfg.track_orientation;
+        let mut ids = Vec::with_capacity(init.len());
+        for p in init {
+            let mass = self.cfg.material.sphere_mass(p.radius);
+            let id = self.particles.push(
+                p.position,
+                p.velocity,
+                p.angular_velocity,
+                p.radius,
+                mass,
+                orient,
+            );
+            // A particle added mid-run feels gravity until its first force evaluation.
+            let k = self.particles.len() - 1;
+            self.particles.force[k] = self.cfg.gravity * mass;
+            ids.push(id);
+        }
+        self.list_valid = false;
+        Ok(ids)
+    }
+
+    /// Moves particle `id` to `position` with velocity `velocity` and zero spin, clearing its
+    /// contact history (re-insertion). Its force until the next evaluation is gravity alone.
+    pub fn relocate(&mut self, id: u32, position: Vec3, velocity: Vec3) -> Result<()> {
+        let k = self
+            .particles
+            .index_of(id)
+            .ok_or_else(|| DemError::invalid("id", id, "the id of a particle in the scene"))?;
+        for (q, v) in [("position", &position), ("velocity", &velocity)] {
+            if !v.iter().all(|c| c.is_finite()) {
+                return Err(DemError::invalid(
+                    q,
+                    format!("{:?}", v.as_slice()),
+                    "finite components",
+                ));
+            }
+        }
+        let p = &mut self.particles;
+        p.pos[k] = position;
+        p.vel[k] = velocity;
+        p.omega[k] = Vec3::zeros();
+        p.force[k] = self.cfg.gravity * p.mass[k];
+        p.torque[k] = Vec3::zeros();
+        if self.friction && self.list_valid {
+            for s in self.list.start[k] as usize..self.list.start[k + 1] as usize {
+                self.pair_hist[s] = Vec3::zeros();
+            }
+            for &s in
+                &self.list.t_slot[self.list.t_start[k] as usize..self.list.t_start[k + 1] as usize]
+            {
+                self.pair_hist[s as usize] = Vec3::zeros();
+            }
+            for wl in &mut self.wall_lists {
+                for (e, &pi) in wl.particle.iter().enumerate() {
+                    if pi as usize == k {
+                        wl.hist[e] = Vec3::zeros();
+                    }
+                }
+            }
+        }
+        self.list_valid = false;
+        Ok(())
+    }
+
+    /// Replaces the walls (e.g. opening the outlet); wall contact history starts afresh.
+    pub fn set_walls(&mut self, walls: Vec<Wall>) -> Result<()> {
+        for w in &walls {
+            w.validate()?;
+        }
+        self.wall_lists = vec![WallList::default(); walls.len()];
+        self.cfg.walls = walls;
+        self.list_valid = false;
+        Ok(())
+    }
+
+    /// Advances `n` steps.
+    pub fn step(&mut self, n: u64) -> Result<()> {
+        match (self.friction, self.cfg.track_orientation) {
+            (true, true) => self.run::<true, true>(n),
+            (true, false) => self.run::<true, false>(n),
+            (false, true) => self.run::<false, true>(n),
+            (false, false) => self.run::<false, false>(n),
+        }
+        Ok(())
+    }
+
+    fn run<const F: bool, const O: bool>(&mut self, n: u64) {
+        let pool = self.pool.take();
+        match &pool {
+            Some(p) => p.install(|| self.run_steps::<F, O>(n)),
+            None => self.run_steps::<F, O>(n),
+        }
+        self.pool = pool;
+    }
+
+    fn run_steps<const F: bool, const O: bool>(&mut self, n: u64) {
+        if !self.forces_valid {
+            self.rebuild(self.sort_due());
+            self.compute_forces::<F>();
+            self.forces_valid = true;
+        }
+        for _ in 0..n {
+            let half_skin = 0.5 * self.list.skin;
+            let half_skin2 = half_skin * half_skin;
+            let max_d2 = self.kick_drift::<F, O>();
+            if !self.list_valid || max_d2 > half_skin2 {
+                self.rebuild(self.sort_due());
+            }
+            self.compute_forces::<F>();
+            self.kick();
+            self.steps += 1;
+        }
+    }
+
+    fn kick_drift<const F: bool, const O: bool>(&mut self) -> f64 {
+        let dt = self.cfg.dt;
+        let ref_pos: &[Vec3] = if self.list_valid { &self.ref_pos } else { &[] };
+        let p = &mut self.particles;
+        if self.threads == 1 {
+            return integrator::kick_drift::<F, O>(
+                integrator::KickDrift {
+                    pos: &mut p.pos,
+                    vel: &mut p.vel,
+                    omega: &mut p.omega,
+                    orientation: &mut p.orientation,
+                    force: &p.force,
+                    torque: &p.torque,
+                    inv_mass: &p.inv_mass,
+                    inv_inertia: &p.inv_inertia,
+                    ref_pos,
+                },
+                dt,
+            );
+        }
+        let n = p.len();
+        let b: Vec<usize> = (0..n).step_by(CHUNK).chain(std::iter::once(n)).collect();
+        let bo: &[usize] = if O { &b } else { &[0, 0] };
+        let mut pos = forces::split_at_bounds(&mut p.pos[..], &b).into_iter();
+        let mut vel = forces::split_at_bounds(&mut p.vel[..], &b).into_iter();
+        let mut omega = forces::split_at_bounds(&mut p.omega[..], &b).into_iter();
+        let mut orient = forces::split_at_bounds(&mut p.orientation[..], bo).into_iter();
+        let tasks: Vec<integrator::KickDrift<'_>> = (0..b.len() - 1)
+            .map(|c| {
+                let r = b[c]..b[c + 1];
+                integrator::KickDrift {
+                    pos: pos.next().unwrap(),
+                    vel: vel.next().unwrap(),
+                    omega: omega.next().unwrap(),
+                    orientation: if O { orient.next().unwrap() } else { &mut [] },
+                    force: &p.force[r.clone()],
+                    torque: &p.torque[r.clone()],
+                    inv_mass: &p.inv_mass[r.clone()],
+                    inv_inertia: &p.inv_inertia[r.clone()],
+                    ref_pos: if ref_pos.is_empty() { &[] } else { &ref_pos[r] },
+                }
+            })
+            .collect();
+        tasks
+            .into_par_iter()
+            .map(|t| integrator::kick_drift::<F, O>(t, dt))
+            .reduce(|| 0.0, f64::max)
+    }
+
+    fn kick(&mut self) {
+        let dt = self.cfg.dt;
+        let p = &mut self.particles;
+        if self.threads == 1 {
+            integrator::kick(&mut p.vel, &p.force, &p.inv_mass, dt);
+        } else {
+            p.vel
+                .par_chunks_mut(CHUNK)
+                .zip(p.force.par_chunks(CHUNK))
+                .zip(p.inv_mass.par_chunks(CHUNK))
+                .for_each(|((v, f), im)| integrator::kick(v, f, im, dt));
+        }
+    }
+
+    fn compute_forces<const F: bool>(&mut self) {
+        let p = &mut self.particles;
+        let inp = PairInputs {
+            pos: &p.pos,
+            vel: &p.vel,
+            omega: &p.omega,
+            radius: &p.radius,
+            list: &self.list,
+            gamma: &self.pair_gamma,
+            law: &self.law,
+            dt: self.cfg.dt,
+        };
+        let out = PairOutputs {
+            force: &mut p.force,
+            torque: &mut p.torque,
+            hist: &mut self.pair_hist,
+            mass: &p.mass,
+            gravity: self.cfg.gravity,
+        };
+        if self.threads == 1 {
+            forces::pairs_serial::<F>(&inp, out, &mut self.scratch);
+        } else {
+            forces::pairs_parallel::<F>(&inp, out, &mut self.scratch, &self.bounds);
+        }
+        for (wall, wl) in self.cfg.walls.iter().zip(self.wall_lists.iter_mut()) {
+            forces::wall_pass::<F>(
+                wall,
+                wl,
+                &p.pos,
+                &p.vel,
+                &p.omega,
+                &p.radius,
+                &mut p.force,
+                &mut p.torque,
+                &self.law,
+                self.cfg.dt,
+            );
+        }
+    }
+
+    /// The current Verlet list (valid after the first step).
+    pub fn neighbor_list(&self) -> &NeighborList {
+        &self.list
+    }
+
+    /// Rebuilds the neighbour lists now, re-sorting storage by cell when `sort` is set (checkpoints
+    /// use this so that a resumed run continues from exactly the same lists).
+    pub fn rebuild_neighbors(&mut self, sort: bool) {
+        self.rebuild(sort);
+    }
+
+    /// Whether the periodic spatial sort is due at this rebuild.
+    fn sort_due(&self) -> bool {
+        self.cfg.sort_interval > 0
+            && (self.stats.sorts == 0 || self.steps >= self.last_sort_step + self.cfg.sort_interval)
+    }
+
+    /// Rebuilds the Verlet list and the wall lists (and re-sorts storage when due), carrying the
+    /// tangential history by particle id.
+    fn rebuild(&mut self, sort: bool) {
+        let friction = self.friction;
+        let r_max = self.particles.max_radius();
+        let skin = self.cfg.skin_fraction * 2.0 * r_max;
+        let saved_pairs = if friction && !self.pair_hist.is_empty() {
+            history::save_pairs(&self.list, &self.pair_hist, &self.particles.id)
+        } else {
+            Default::default()
+        };
+        let saved_walls: Vec<_> = self
+            .wall_lists
+            .iter()
+            .map(|wl| {
+                if friction {
+                    history::save_wall(&wl.particle, &wl.hist, &self.particles.id)
+                } else {
+                    Default::default()
+                }
+            })
+            .collect();
+        let cell = (2.0 * r_max + skin).max(f64::MIN_POSITIVE);
+        let mut grid = CellGrid::build(&self.particles.pos, cell);
+        if sort {
+            let perm = grid.items.clone();
+            self.particles.permute(&perm);
+            grid = CellGrid::build(&self.particles.pos, cell);
+            self.last_sort_step = self.steps;
+            self.stats.sorts += 1;
+        }
+        let p = &self.particles;
+        self.list = NeighborList::build(&p.pos, &p.radius, skin, &grid);
+        self.pair_gamma.clear();
+        for (i, slots) in self.list.rows() {
+            for s in slots {
+                let j = self.list.j[s] as usize;
+                self.pair_gamma
+                    .push(self.law.gamma_n(reduced_mass(p.mass[i], p.mass[j])));
+            }
+        }
+        self.pair_hist = if friction {
+            history::restore_pairs(&saved_pairs, &self.list, &p.id)
+        } else {
+            Vec::new()
+        };
+        for ((wall, wl), saved) in self
+            .cfg
+            .walls
+            .iter()
+            .zip(self.wall_lists.iter_mut())
+            .zip(&saved_walls)
+        {
+            wl.particle.clear();
+            wl.gamma.clear();
+            for i in 0..p.len() {
+                let (dist, _) = wall.distance(&p.pos[i]);
+                if dist - p.radius[i] < skin {
+                    wl.particle.push(i as u32);
+                    wl.gamma.push(self.law.gamma_n(p.mass[i]));
+                }
+            }
+            wl.hist = if friction {
+                history::restore_wall(saved, &wl.particle, &p.id)
+            } else {
+                Vec::new()
+            };
+        }
+        self.ref_pos.clone_from(&p.pos);
+        let n = p.len();
+        self.bounds = (0..n).step_by(CHUNK).chain(std::iter::once(n)).collect();
+        if self.bounds.len() == 1 {
+            self.bounds.push(0);
+        }
+        self.list_valid = true;
+        self.stats.rebuilds += 1;
+    }
+
+    /// The contacts of the current state, with forces evaluated from the stored history and the
+    /// current velocities (the history is not advanced).
+    pub fn contacts(&self) -> Vec<ContactRecord> {
+        let p = &self.particles;
+        let law = &self.law;
+        let mut out = Vec::new();
+        let tangential =
+            |n: &Vec3, vrel: &Vec3, fn_mag: f64, gamma: f64, h: Option<&Vec3>| -> f64 {
+                if !self.friction {
+                    return 0.0;
+                }
+                let vt = vrel - n * vrel.dot(n);
+                let ft = -(h.copied().unwrap_or_else(Vec3::zeros) * law.kt)
+                    - vt * (gamma * law.gamma_t_ratio);
+                ft.norm().min(law.mu * fn_mag.max(0.0))
+            };
+        if self.list_valid {
+            for (i, slots) in self.list.rows() {
+                for s in slots {
+                    let j = self.list.j[s] as usize;
+                    let d = p.pos[i] - p.pos[j];
+                    let rs = p.radius[i] + p.radius[j];
+                    let dist = d.norm();
+                    if dist >= rs {
+                        continue;
+                    }
+                    let n = if dist > 0.0 { d / dist } else { Vec3::z() };
+                    let vrel = p.vel[i]
+                        - p.vel[j]
+                        - (p.omega[i] * p.radius[i] + p.omega[j] * p.radius[j]).cross(&n);
+                    let fn_mag =
+                        contact::normal::force(law, rs - dist, vrel.dot(&n), self.pair_gamma[s]);
+                    let ft =
+                        tangential(&n, &vrel, fn_mag, self.pair_gamma[s], self.pair_hist.get(s));
+                    out.push(ContactRecord {
+                        i: p.id[i],
+                        j: p.id[j] as i64,
+                        wall: None,
+                        overlap: rs - dist,
+                        fn_mag,
+                        ft_mag: ft,
+                    });
+                }
+            }
+            for (w, (wall, wl)) in self.cfg.walls.iter().zip(&self.wall_lists).enumerate() {
+                for (e, &pi) in wl.particle.iter().enumerate() {
+                    let i = pi as usize;
+                    let (dist, n) = wall.distance(&p.pos[i]);
+                    if dist >= p.radius[i] {
+                        continue;
+                    }
+                    let vrel = p.vel[i] - (p.omega[i] * p.radius[i]).cross(&n);
+                    let fn_mag =
+                        contact::normal::force(law, p.radius[i] - dist, vrel.dot(&n), wl.gamma[e]);
+                    let ft = tangential(&n, &vrel, fn_mag, wl.gamma[e], wl.hist.get(e));
+                    out.push(ContactRecord {
+                        i: p.id[i],
+                        j: wall.kind_code(),
+                        wall: Some(w),
+                        overlap: p.radius[i] - dist,
+                        fn_mag,
+                        ft_mag: ft,
+                    });
+                }
+            }
+        }
+        out
+    }
+
+    /// Energy bookkeeping of the current state, J.
+    pub fn energy(&self) -> Energy {
+        let p = &self.particles;
+        let mut e = Energy::default();
+        for k in 0..p.len() {
+            e.kinetic_translational += 0.5 * p.mass[k] * p.vel[k].norm_squared();
+            e.kinetic_rotational += 0.5 / p.inv_inertia[k] * p.omega[k].norm_squared();
+            e.gravitational -= p.mass[k] * self.cfg.gravity.dot(&p.pos[k]);
+        }
+        for c in self.contacts() {
+            e.elastic_normal += contact::normal::energy(&self.law, c.overlap);
+        }
+        if self.friction {
+            e.elastic_tangential += self
+                .pair_hist
+                .iter()
+                .map(|h| contact::tangential::energy(&self.law, h))
+                .sum::<f64>();
+            for wl in &self.wall_lists {
+                e.elastic_tangential += wl
+                    .hist
+                    .iter()
+                    .map(|h| contact::tangential::energy(&self.law, h))
+                    .sum::<f64>();
+            }
+        }
+        e
+    }
+
+    /// Total linear momentum Σ m v, kg m/s.
+    pub fn linear_momentum(&self) -> Vec3 {
+        let p = &self.particles;
+        (0..p.len()).fold(Vec3::zeros(), |acc, k| acc + p.vel[k] * p.mass[k])
+    }
+
+    /// Total angular momentum about the origin, Σ (m x × v + I ω), kg m²/s.
+    pub fn angular_momentum(&self) -> Vec3 {
+        let p = &self.particles;
+        (0..p.len()).fold(Vec3::zeros(), |acc, k| {
+            acc + p.pos[k].cross(&p.vel[k]) * p.mass[k] + p.omega[k] / p.inv_inertia[k]
+        })
+    }
+
+    /// Largest overlap over all contacts divided by the smaller radius of the pair (0 if none).
+    pub fn max_overlap_ratio(&self) -> f64 {
+        let p = &self.particles;
+        self.contacts()
+            .iter()
+            .map(|c| {
+                let ri = p.radius[p.index_of(c.i).unwrap()];
+                let r = if c.j >= 0 {
+                    ri.min(p.radius[p.index_of(c.j as u32).unwrap()])
+                } else {
+                    ri
+                };
+                c.overlap / r
+            })
+            .fold(0.0, f64::max)
+    }
+
+    /// Orientation of the particle at storage index `k` (identity when not tracked).
+    pub fn orientation(&self, k: usize) -> UnitQuaternion<f64> {
+        self.particles
+            .orientation
+            .get(k)
+            .copied()
+            .unwrap_or_else(UnitQuaternion::identity)
+    }
+}
+
+/// Energy of the state, J.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Energy {
+    /// Σ ½ m v².
+    pub kinetic_translational: f64,
+    /// Σ ½ I ω² (ω at the half step).
+    pub kinetic_rotational: f64,
+    /// Σ −m g·x.
+    pub gravitational: f64,
+    /// Σ ½ k_n δ² over contacts.
+    pub elastic_normal: f64,
+    /// Σ ½ k_t |ξ|² over contacts.
+    pub elastic_tangential: f64,
+}
+
+impl Energy {
+    /// Sum of all terms, J.
+    pub fn total(&self) -> f64 {
+        self.kinetic_translational
+            + self.kinetic_rotational
+            + self.gravitational
+            + self.elastic_normal
+            + self.elastic_tangential
+    }
+}

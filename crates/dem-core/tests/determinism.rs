@@ -1,0 +1,100 @@
+//! Results are bit-identical for any thread count (the force sums have a fixed order; see
+//! `forces.rs`).
+
+mod common;
+use common::*;
+use dem_core::{ParticleInit, SceneConfig, Simulation, Vec3, Wall};
+
+fn column(threads: usize, orientations: bool, friction: f64) -> Simulation {
+    let mut cfg = SceneConfig::new(material(0.9, friction, false), 1e-6);
+    cfg.track_orientation = orientations;
+    cfg.sort_interval = 500;
+    cfg.walls.push(Wall::OrificePlate {
+        z: 0.0,
+        center_x: 0.0,
+        center_y: 0.0,
+        hole_radius: 3.0 * R,
+    });
+    cfg.walls.push(Wall::Cylinder {
+        center_x: 0.0,
+        center_y: 0.0,
+        radius: 12.0 * R,
+    });
+    let mut sim = Simulation::new(cfg, threads).unwrap();
+    let mut init = Vec::new();
+    let mut k = 0u64;
+    let a = 2.1 * R;
+    for iz in 0..36 {
+        for ix in -5i32..=5 {
+            for iy in -5i32..=5 {
+                let (x, y) = (
+                    ix as f64 * a + if iz % 2 == 1 { 0.5 * R } else { 0.0 },
+                    iy as f64 * a,
+                );
+                if x.hypot(y) > 10.5 * R {
+                    continue;
+                }
+                k += 1;
+                let jiggle = ((k * 2654435761) % 1000) as f64 / 1000.0 - 0.5;
+                init.push(ParticleInit {
+                    velocity: Vec3::new(2.0 * jiggle, -1.5 * jiggle, -1.0),
+                    angular_velocity: Vec3::new(0.0, 0.0, 30.0 * jiggle),
+                    ..ParticleInit::at_rest(Vec3::new(x, y, R * 1.05 + iz as f64 * a), R)
+                });
+            }
+        }
+    }
+    // Reverse so that the first spatial sort really permutes storage.
+    init.reverse();
+    sim.add_particles(&init).unwrap();
+    sim
+}
+
+fn assert_identical(a: &Simulation, b: &Simulation) {
+    let (pa, pb) = (a.particles(), b.particles());
+    assert_eq!(pa.id, pb.id, "storage order differs");
+    for k in 0..pa.len() {
+        for (x, y) in [
+            (&pa.pos[k], &pb.pos[k]),
+            (&pa.vel[k], &pb.vel[k]),
+            (&pa.omega[k], &pb.omega[k]),
+            (&pa.force[k], &pb.force[k]),
+        ] {
+            assert!(
+                x.iter()
+                    .zip(y.iter())
+                    .all(|(u, v)| u.to_bits() == v.to_bits()),
+                "particle {} differs: {x:?} vs {y:?}",
+                pa.id[k]
+            );
+        }
+        if !pa.orientation.is_empty() {
+            assert_eq!(pa.orientation[k].coords, pb.orientation[k].coords);
+        }
+    }
+}
+
+#[test]
+fn one_two_and_three_threads_give_identical_bits() {
+    let steps = 3000;
+    let mut one = column(1, true, 0.5);
+    let mut two = column(2, true, 0.5);
+    let mut three = column(3, true, 0.5);
+    assert!(one.particles().len() > 2048, "need several parallel chunks");
+    one.step(steps).unwrap();
+    two.step(steps).unwrap();
+    three.step(steps).unwrap();
+    assert!(one.stats().rebuilds > 2 && one.stats().sorts > 1);
+    assert!(!one.contacts().is_empty());
+    assert_identical(&one, &two);
+    assert_identical(&one, &three);
+}
+
+#[test]
+fn frictionless_parallel_is_identical_too() {
+    let mut one = column(1, false, 0.0);
+    let mut two = column(2, false, 0.0);
+    one.step(2000).unwrap();
+    two.step(2000).unwrap();
+    assert_identical(&one, &two);
+}

@@ -1,0 +1,850 @@
+//! Mass flow rate through the outlet (SPEC §2 steps 3–4; Maza et al. 2013, Eq. 3 and
+//! "W = ⟨φ(r)⟩⟨v(r)⟩A").
+//!
+//! - From crossing times over a window [t0, t1): W = Σ m_i / (t1 − t0) over the crossings with
+//!   t0 ≤ t_i < t1 (= m · count / (t1 − t0) for equal masses), [`flow_rate`].
+//! - Its standard error by block averaging: split the window into n_b equal blocks, W_b = mass in
+//!   block b / block length, SE = s(W_b)/√n_b, [`block_average`]; and a Flyvbjerg–Petersen
+//!   blocking analysis (J. Chem. Phys. 91, 461 (1989)) that doubles the block length until the SE
+//!   estimate stops growing, [`blocking_analysis`].
+//! - A flow series, W per interval of length Δt, [`flow_series`], and a steady-state check on it
+//!   that detects the transient instead of assuming it, [`steady_state`].
+//! - From profiles: W = ρ ∫₀^R φ(r) (−v(r)) 2πr dr, done exactly per annulus for piecewise-constant
+//!   bins, W = −ρ Σ_k φ_k v_k π (r_{k+1}² − r_k²), with the propagated standard error,
+//!   [`w_from_profiles`].
+//!
+//! Sign convention: v is the vertical velocity, negative downwards (as recorded in a
+//! [`crate::Crossing`]); W is the downward mass rate, positive for discharge, so the profile
+//! integral uses −v (a bin with a net upward mean velocity counts negative, as mass conservation
+//! requires).
+//!
+//! Units: SI throughout (s, kg, kg/s, m, m/s, kg/m³).
+
+use crate::error::{check_finite, check_greater, check_len, check_positive, Result, SamplingError};
+
+/// The mass carried by each crossing.
+#[derive(Debug, Clone, Copy)]
+pub enum Masses<'a> {
+    /// Every crossing carries the same mass (kg, finite and > 0).
+    Uniform(f64),
+    /// One mass per crossing (kg, each finite and > 0), indexed like the times.
+    PerCrossing(&'a [f64]),
+}
+
+fn validate(times: &[f64], masses: Masses<'_>, t0: f64, t1: f64) -> Result<()> {
+    check_finite("t0", t0, "s")?;
+    check_greater("t1", t1, "t0", t0, "s")?;
+    crate::error::check_all_finite("times", times, "s")?;
+    match masses {
+        Masses::Uniform(m) => {
+            check_positive("mass", m, "kg")?;
+        }
+        Masses::PerCrossing(ms) => {
+            check_len("masses", ms.len(), times.len(), "times")?;
+            if let Some(i) = ms.iter().position(|m| !(m.is_finite() && *m > 0.0)) {
+                return Err(SamplingError::ElementOutOfRange {
+                    field: "masses",
+                    index: i,
+                    component: None,
+                    value: ms[i],
+                    allowed: "finite and > 0, in kg".into(),
+                });
+            }
+        }
+    }
+    Ok(())
+}
+
+#[inline]
+fn mass_of(masses: Masses<'_>, i: usize) -> f64 {
+    match masses {
+        Masses::Uniform(m) => m,
+        Masses::PerCrossing(ms) => ms[i],
+    }
+}
+
+/// Adds the mass and count of each crossing in [t0, t1) to the one of `n` equal sub-intervals
+/// holding it. Inputs already validated.
+fn histogram(
+    times: &[f64],
+    masses: Masses<'_>,
+    t0: f64,
+    t1: f64,
+    mass: &mut [f64],
+    count: &mut [usize],
+) {
+    let n = mass.len();
+    let scale = n as f64 / (t1 - t0);
+    for (i, &t) in times.iter().enumerate() {
+        if t >= t0 && t < t1 {
+            let k = (((t - t0) * scale) as usize).min(n - 1);
+            mass[k] += mass_of(masses, i);
+            count[k] += 1;
+        }
+    }
+}
+
+/// Mean and sample standard deviation (n − 1) of `x`, computed about the first value so that a
+/// constant sequence gives exactly zero spread.
+fn mean_sd(x: &[f64]) -> (f64, f64) {
+    let n = x.len();
+    let shift = x[0];
+    let m: f64 = x.iter().map(|v| v - shift).sum::<f64>() / n as f64;
+    let ss: f64 = x.iter().map(|v| (v - shift - m).powi(2)).sum();
+    let sd = if n > 1 {
+        (ss / (n - 1) as f64).sqrt()
+    } else {
+        f64::NAN
+    };
+    (m + shift, sd)
+}
+
+/// The flow rate over one window.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FlowRate {
+    /// Mass flow rate (kg/s).
+    pub w: f64,
+    /// Crossings in [t0, t1).
+    pub count: usize,
+    /// Their total mass (kg).
+    pub mass: f64,
+    /// Window start (s).
+    pub t0: f64,
+    /// Window end (s, excluded).
+    pub t1: f64,
+}
+
+/// W = Σ m_i / (t1 − t0) over the crossing `times` (s) in [t0, t1). Errors on non-finite times,
+/// t1 ≤ t0, or masses that are not finite and > 0.
+pub fn flow_rate(times: &[f64], masses: Masses<'_>, t0: f64, t1: f64) -> Result<FlowRate> {
+    validate(times, masses, t0, t1)?;
+    let mut mass = [0.0];
+    let mut count = [0usize];
+    histogram(times, masses, t0, t1, &mut mass, &mut count);
+    Ok(FlowRate {
+        w: mass[0] / (t1 - t0),
+        count: count[0],
+        mass: mass[0],
+        t0,
+        t1,
+    })
+}
+
+/// A block-averaged flow rate.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BlockEstimate {
+    /// Mean of the block flow rates = total mass / (t1 − t0) (kg/s).
+    pub w: f64,
+    /// Standard error s(W_b)/√n_b (kg/s).
+    pub se: f64,
+    /// Number of blocks.
+    pub n_blocks: usize,
+    /// Block length (s).
+    pub block_len: f64,
+}
+
+/// W over [t0, t1) with the standard error from `n_blocks` ≥ 2 equal blocks: W_b = mass in block
+/// / block length, SE = s(W_b)/√n_b. Blocks must be longer than the correlation time of the flow
+/// for the SE to be right; [`blocking_analysis`] finds such a length.
+pub fn block_average(
+    times: &[f64],
+    masses: Masses<'_>,
+    t0: f64,
+    t1: f64,
+    n_blocks: usize,
+) -> Result<BlockEstimate> {
+    validate(times, masses, t0, t1)?;
+    if n_blocks < 2 {
+        return Err(SamplingError::CountOutOfRange {
+            field: "n_blocks",
+            value: n_blocks,
+            allowed: ">= 2".into(),
+        });
+    }
+    let mut mass = vec![0.0; n_blocks];
+    let mut count = vec![0usize; n_blocks];
+    histogram(times, masses, t0, t1, &mut mass, &mut count);
+    let tau = (t1 - t0) / n_blocks as f64;
+    let w: Vec<f64> = mass.iter().map(|m| m / tau).collect();
+    let (_, sd) = mean_sd(&w);
+    Ok(BlockEstimate {
+        w: mass.iter().sum::<f64>() / (t1 - t0),
+        se: sd / (n_blocks as f64).sqrt(),
+        n_blocks,
+        block_len: tau,
+    })
+}
+
+/// One level of a blocking analysis.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BlockingLevel {
+    /// Block length (s).
+    pub block_len: f64,
+    /// Number of blocks.
+    pub n_blocks: usize,
+    /// SE estimate s(W_b)/√n_b at this level (kg/s).
+    pub se: f64,
+    /// Uncertainty of that SE estimate, se/√(2(n_b − 1)) (kg/s).
+    pub se_error: f64,
+}
+
+/// Result of a blocking analysis.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BlockingAnalysis {
+    /// W = total mass / (t1 − t0) (kg/s).
+    pub w: f64,
+    /// The chosen standard error (kg/s).
+    pub se: f64,
+    /// The chosen block length (s).
+    pub block_len: f64,
+    /// Blocks at the chosen level.
+    pub n_blocks: usize,
+    /// Whether a later level confirmed the plateau; if false the chosen level is the last one and
+    /// its SE is best read as a lower bound (the window is too short for the correlations).
+    pub plateau: bool,
+    /// All levels, finest first.
+    pub levels: Vec<BlockingLevel>,
+}
+
+/// Flyvbjerg–Petersen blocking analysis of W over [t0, t1).
+///
+/// Level 0 has `base_blocks` blocks; each next level merges neighbouring pairs (block length
+/// doubles) down to `min_blocks` blocks. Both counts must be powers of two with
+/// 4 ≤ min_blocks ≤ base_blocks. With se_l and δ_l = se_l/√(2(n_l − 1)) at level l, the chosen
+/// level is the first l such that every later level l' satisfies
+/// se_{l'} ≤ se_l + 2 √(δ_l² + δ_{l'}²), i.e. no longer block length gives a significantly (2σ)
+/// larger SE: the SE has stopped growing.
+pub fn blocking_analysis(
+    times: &[f64],
+    masses: Masses<'_>,
+    t0: f64,
+    t1: f64,
+    base_blocks: usize,
+    min_blocks: usize,
+) -> Result<BlockingAnalysis> {
+    validate(times, masses, t0, t1)?;
+    if !(min_blocks >= 4 && min_blocks.is_power_of_two()) {
+        return Err(SamplingError::CountOutOfRange {
+            field: "min_blocks",
+            value: min_blocks,
+            allowed: "a power of two >= 4".into(),
+        });
+    }
+    if !(base_blocks >= min_blocks && base_blocks.is_power_of_two() && base_blocks <= 1 << 30) {
+        return Err(SamplingError::CountOutOfRange {
+            field: "base_blocks",
+            value: base_blocks,
+            allowed: format!("a power of two, min_blocks = {min_blocks} ..= 2^30"),
+        });
+    }
+    let mut mass = vec![0.0; base_blocks];
+    let mut count = vec![0usize; base_blocks];
+    histogram(times, masses, t0, t1, &mut mass, &mut count);
+    let span = t1 - t0;
+    let w = mass.iter().sum::<f64>() / span;
+    let mut levels = Vec::new();
+    let mut nb = base_blocks;
+    loop {
+        let tau = span / nb as f64;
+        let wb: Vec<f64> = mass[..nb].iter().map(|m| m / tau).collect();
+        let (_, sd) = mean_sd(&wb);
+        let se = sd / (nb as f64).sqrt();
+        levels.push(BlockingLevel {
+            block_len: tau,
+            n_blocks: nb,
+            se,
+            se_error: se / (2.0 * (nb - 1) as f64).sqrt(),
+        });
+        if nb == min_blocks {
+            break;
+        }
+        for k in 0..nb / 2 {
+            mass[k] = mass[2 * k] + mass[2 * k + 1];
+        }
+        nb /= 2;
+    }
+    let chosen = (0..levels.len())
+        .find(|&l| {
+            let a = levels[l];
+            levels[l + 1..]
+                .iter()
+                .all(|b| b.se <= a.se + 2.0 * a.se_error.hypot(b.se_error))
+        })
+        .unwrap_or(levels.len() - 1);
+    let c = levels[chosen];
+    Ok(BlockingAnalysis {
+        w,
+        se: c.se,
+        block_len: c.block_len,
+        n_blocks: c.n_blocks,
+        plateau: chosen + 1 < levels.len(),
+        levels,
+    })
+}
+
+/// One interval of a flow series.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FlowInterval {
+    /// Interval start (s).
+    pub t_start: f64,
+    /// Interval end (s, excluded).
+    pub t_end: f64,
+    /// Crossings in [t_start, t_end).
+    pub count: usize,
+    /// Mass flow rate over the interval (kg/s).
+    pub w: f64,
+}
+
+/// W per interval: the window [t0, t1) is cut into n = ⌊(t1 − t0)/interval⌋ ≥ 1 intervals of
+/// length `interval` (s) starting at t0 (a remainder shorter than one interval at the end is
+/// dropped; a relative tolerance of 1e-9 lets (t1 − t0) = n·interval give n intervals).
+pub fn flow_series(
+    times: &[f64],
+    masses: Masses<'_>,
+    t0: f64,
+    t1: f64,
+    interval: f64,
+) -> Result<Vec<FlowInterval>> {
+    validate(times, masses, t0, t1)?;
+    check_positive("interval", interval, "s")?;
+    let n = ((t1 - t0) / interval * (1.0 + 1e-9)).floor();
+    if !(1.0..=1e8).contains(&n) {
+        return Err(crate::error::out_of_range(
+            "interval",
+            interval,
+            format!("(t1 − t0)/1e8 ..= t1 − t0 = {}, in s", t1 - t0),
+        ));
+    }
+    let n = n as usize;
+    let end = t0 + n as f64 * interval;
+    let mut mass = vec![0.0; n];
+    let mut count = vec![0usize; n];
+    histogram(times, masses, t0, end, &mut mass, &mut count);
+    Ok((0..n)
+        .map(|k| FlowInterval {
+            t_start: t0 + k as f64 * interval,
+            t_end: t0 + (k + 1) as f64 * interval,
+            count: count[k],
+            w: mass[k] / interval,
+        })
+        .collect())
+}
+
+/// Parameters of [`steady_state`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SteadyCriteria {
+    /// Number of standard errors allowed in both tests (default 2).
+    pub z: f64,
+    /// Fewest intervals a steady window may have (default 10, at least 4).
+    pub min_intervals: usize,
+}
+
+impl Default for SteadyCriteria {
+    fn default() -> Self {
+        Self {
+            z: 2.0,
+            min_intervals: 10,
+        }
+    }
+}
+
+/// Verdict of the steady-state check and the statistics of the window it was based on.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SteadyState {
+    /// Whether the window [start_time, end) passed all three criteria (see [`steady_state`]).
+    pub steady: bool,
+    /// Detected truncation point d*: index of the first interval of the window.
+    pub start_index: usize,
+    /// Start time of the window, `series[start_index].t_start` (s).
+    pub start_time: f64,
+    /// The MSER statistic at d*, Σ_{i ≥ d*} (W_i − W̄)² / (n − d*)² (kg²/s²).
+    pub mser: f64,
+    /// Intervals in the window, n − d*.
+    pub n_intervals: usize,
+    /// Mean W over the window (kg/s).
+    pub mean_w: f64,
+    /// Its standard error s/√(n − d*) (kg/s).
+    pub se_w: f64,
+    /// Least-squares slope of W against interval mid-time over the window (kg/s²).
+    pub slope: f64,
+    /// Standard error of the slope (kg/s²).
+    pub slope_se: f64,
+    /// Mean W over the first ⌊m/2⌋ intervals of the window (kg/s).
+    pub first_half_mean: f64,
+    /// Its standard error (kg/s).
+    pub first_half_se: f64,
+    /// Mean W over the remaining intervals (kg/s).
+    pub second_half_mean: f64,
+    /// Its standard error (kg/s).
+    pub second_half_se: f64,
+}
+
+/// Statistics of one candidate window (all sums about the window's first value, so an exactly
+/// constant series gives exactly zero spread and slope).
+fn window_stats(series: &[FlowInterval], start_index: usize, mser: f64) -> SteadyState {
+    let w = &series[start_index..];
+    let m = w.len();
+    let shift = w[0].w;
+    let t_ref = 0.5 * (w[0].t_start + w[0].t_end);
+    let mf = m as f64;
+    let t = |s: &FlowInterval| 0.5 * (s.t_start + s.t_end) - t_ref;
+    let ybar = w.iter().map(|s| s.w - shift).sum::<f64>() / mf;
+    let tbar = w.iter().map(t).sum::<f64>() / mf;
+    let (mut stt, mut sty, mut syy) = (0.0, 0.0, 0.0);
+    for s in w {
+        let (dt, dy) = (t(s) - tbar, s.w - shift - ybar);
+        stt += dt * dt;
+        sty += dt * dy;
+        syy += dy * dy;
+    }
+    let slope = sty / stt;
+    let res: f64 = w
+        .iter()
+        .map(|s| (s.w - shift - ybar - slope * (t(s) - tbar)).powi(2))
+        .sum();
+    let y: Vec<f64> = w.iter().map(|s| s.w - shift).collect();
+    let half = m / 2;
+    let (m1, s1) = mean_sd(&y[..half]);
+    let (m2, s2) = mean_sd(&y[half..]);
+    SteadyState {
+        steady: false,
+        start_index,
+        start_time: w[0].t_start,
+        mser,
+        n_intervals: m,
+        mean_w: ybar + shift,
+        se_w: (syy / (mf - 1.0) / mf).sqrt(),
+        slope,
+        slope_se: (res / (mf - 2.0) / stt).sqrt(),
+        first_half_mean: m1 + shift,
+        first_half_se: s1 / (half as f64).sqrt(),
+        second_half_mean: m2 + shift,
+        second_half_se: s2 / ((m - half) as f64).sqrt(),
+    }
+}
+
+/// Detects the end of the start-up transient in a flow `series` (from [`flow_series`]) and
+/// checks that what follows is steady.
+///
+/// 1. Truncation point by the Marginal Standard Error Rule (MSER; White 1997, Simulation 69,
+///    323): d* = the smallest d ∈ [0, n − min_intervals] minimising
+///    MSER(d) = Σ_{i ≥ d} (W_i − W̄_d)² / (n − d)², W̄_d the mean of W_d … W_{n−1}. Leaving out
+///    an early interval lowers MSER when its deviation from the later mean exceeds about √2
+///    times the noise, so d* lands where the transient has sunk into the noise.
+/// 2. The window W_{d*} … W_{n−1} (m = n − d* intervals) is steady when all hold:
+///    - d* ≤ n/2 (a truncation point in the second half means the run is still transient);
+///    - the least-squares slope b of W against interval mid-time is consistent with zero,
+///      |b| ≤ z · SE(b), SE(b) = s_res/√Σ(t − t̄)² from the fit residuals;
+///    - the means of its first ⌊m/2⌋ and remaining intervals agree,
+///      |W̄₁ − W̄₂| ≤ z · √(SE₁² + SE₂²), SE = s/√count.
+///
+/// (The slope is tested against its own standard error rather than |b · span| against the SE of
+/// the mean: b · span has standard error √12 SE(W̄) for a stationary series, so the latter test
+/// would reject most stationary noisy series.) Intervals are treated as independent, so they
+/// should be longer than the flow's correlation time (see [`blocking_analysis`]). An exactly
+/// constant series has MSER = 0 everywhere, d* = 0, and is steady. Errors if the series is
+/// shorter than `min_intervals`, `min_intervals` < 4, z is not finite and > 0, or a W or time is
+/// not finite.
+pub fn steady_state(series: &[FlowInterval], criteria: &SteadyCriteria) -> Result<SteadyState> {
+    check_positive("criteria.z", criteria.z, "standard errors")?;
+    if criteria.min_intervals < 4 {
+        return Err(SamplingError::CountOutOfRange {
+            field: "criteria.min_intervals",
+            value: criteria.min_intervals,
+            allowed: ">= 4".into(),
+        });
+    }
+    if series.len() < criteria.min_intervals {
+        return Err(SamplingError::LengthMismatch {
+            field: "series",
+            len: series.len(),
+            expected: criteria.min_intervals,
+            reference: "criteria.min_intervals (at least that many intervals)",
+        });
+    }
+    for (i, s) in series.iter().enumerate() {
+        for (field, v) in [
+            ("series.w", s.w),
+            ("series.t_start", s.t_start),
+            ("series.t_end", s.t_end),
+        ] {
+            if !v.is_finite() {
+                return Err(SamplingError::ElementOutOfRange {
+                    field,
+                    index: i,
+                    component: None,
+                    value: v,
+                    allowed: "finite".into(),
+                });
+            }
+        }
+    }
+    let n = series.len();
+    // MSER(d) for all d by a backward Welford pass (stable), shifted by the last value.
+    let shift = series[n - 1].w;
+    let (mut cnt, mut mean, mut m2) = (0usize, 0.0f64, 0.0f64);
+    let mut best = (f64::INFINITY, 0usize);
+    for d in (0..n).rev() {
+        let x = series[d].w - shift;
+        cnt += 1;
+        let delta = x - mean;
+        mean += delta / cnt as f64;
+        m2 += delta * (x - mean);
+        if d <= n - criteria.min_intervals {
+            let mser = m2 / (cnt as f64 * cnt as f64);
+            // `<=` while going backwards keeps the smallest d among ties.
+            if mser <= best.0 {
+                best = (mser, d);
+            }
+        }
+    }
+    let (mser, d) = best;
+    let mut st = window_stats(series, d, mser);
+    let z = criteria.z;
+    let slope_ok = st.slope.abs() <= z * st.slope_se;
+    let halves_ok = (st.first_half_mean - st.second_half_mean).abs()
+        <= z * st.first_half_se.hypot(st.second_half_se);
+    st.steady = 2 * d <= n && slope_ok && halves_ok;
+    Ok(st)
+}
+
+/// Flow rate from profiles, with its standard error.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ProfileFlowRate {
+    /// W = −ρ Σ φ_k v_k π (r_{k+1}² − r_k²) (kg/s).
+    pub w: f64,
+    /// Propagated standard error (kg/s).
+    pub se: f64,
+}
+
+/// W = ρ ∫ φ(r) (−v(r)) 2πr dr for piecewise-constant profiles on the bins with `bin_edges`
+/// (m, n + 1 strictly increasing values from ≥ 0): W = −ρ Σ_k φ_k v_k A_k, A_k = π (r_{k+1}² − r_k²)
+/// exactly. `phi` (dimensionless) and `v` (m/s, negative downwards) have n finite values,
+/// `phi_se` and `v_se` their standard errors (finite, ≥ 0), `density` the solid density
+/// (kg/m³, finite and positive). The error assumes φ and v independent (the paper's assumption at the outlet) and bins
+/// independent: Var W = ρ² Σ A_k² (v_k² σ_φk² + φ_k² σ_vk² + σ_φk² σ_vk²), the exact variance of a
+/// product of independent estimates.
+pub fn w_from_profiles(
+    bin_edges: &[f64],
+    phi: &[f64],
+    phi_se: &[f64],
+    v: &[f64],
+    v_se: &[f64],
+    density: f64,
+) -> Result<ProfileFlowRate> {
+    check_positive("density", density, "kg/m³")?;
+    if bin_edges.len() < 2 {
+        return Err(SamplingError::CountOutOfRange {
+            field: "bin_edges.len()",
+            value: bin_edges.len(),
+            allowed: ">= 2".into(),
+        });
+    }
+    let n = bin_edges.len() - 1;
+    check_len("phi", phi.len(), n, "bin_edges minus one")?;
+    check_len("phi_se", phi_se.len(), n, "bin_edges minus one")?;
+    check_len("v", v.len(), n, "bin_edges minus one")?;
+    check_len("v_se", v_se.len(), n, "bin_edges minus one")?;
+    let elem = |field: &'static str, i: usize, value: f64, allowed: &str| {
+        Err(SamplingError::ElementOutOfRange {
+            field,
+            index: i,
+            component: None,
+            value,
+            allowed: allowed.into(),
+        })
+    };
+    if !(bin_edges[0].is_finite() && bin_edges[0] >= 0.0) {
+        return elem("bin_edges", 0, bin_edges[0], "finite and >= 0, in m");
+    }
+    for i in 1..=n {
+        if !(bin_edges[i].is_finite() && bin_edges[i] > bin_edges[i - 1]) {
+            return elem(
+                "bin_edges",
+                i,
+                bin_edges[i],
+                &format!(
+                    "finite and > bin_edges[{}] = {}, in m",
+                    i - 1,
+                    bin_edges[i - 1]
+                ),
+            );
+        }
+    }
+    crate::error::check_all_finite("phi", phi, "1 (dimensionless)")?;
+    crate::error::check_all_finite("v", v, "m/s")?;
+    for (field, se) in [("phi_se", phi_se), ("v_se", v_se)] {
+        if let Some(i) = se.iter().position(|s| !(s.is_finite() && *s >= 0.0)) {
+            return elem(field, i, se[i], "finite and >= 0");
+        }
+    }
+    let mut w = 0.0;
+    let mut var = 0.0;
+    for k in 0..n {
+        let area = std::f64::consts::PI * (bin_edges[k + 1].powi(2) - bin_edges[k].powi(2));
+        w -= phi[k] * v[k] * area;
+        let (sp, sv) = (phi_se[k], v_se[k]);
+        var +=
+            area * area * (v[k] * v[k] * sp * sp + phi[k] * phi[k] * sv * sv + sp * sp * sv * sv);
+    }
+    Ok(ProfileFlowRate {
+        w: density * w,
+        se: density * var.sqrt(),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::test_rng::SplitMix64;
+
+    const M: f64 = 0.120162;
+
+    fn poisson_times(rng: &mut SplitMix64, rate: f64, t_end: f64) -> Vec<f64> {
+        let mut t = 0.0;
+        let mut out = Vec::new();
+        loop {
+            t += rng.exp() / rate;
+            if t >= t_end {
+                return out;
+            }
+            out.push(t);
+        }
+    }
+
+    #[test]
+    fn simple_rates_and_windows() {
+        let times = [0.0, 0.5, 1.0, 1.5, 2.0];
+        let f = flow_rate(&times, Masses::Uniform(2.0), 0.0, 2.0).unwrap();
+        assert_eq!(f.count, 4); // 2.0 excluded: [t0, t1)
+        assert_eq!(f.w, 4.0);
+        let ms = [1.0, 2.0, 3.0, 4.0, 5.0];
+        let f = flow_rate(&times, Masses::PerCrossing(&ms), 0.5, 1.5).unwrap();
+        assert_eq!((f.count, f.mass, f.w), (2, 5.0, 5.0));
+        let e = flow_rate(&times, Masses::Uniform(1.0), 1.0, 1.0).unwrap_err();
+        assert!(e
+            .to_string()
+            .starts_with("t1 = 1 is out of range (allowed: finite and > t0 = 1"));
+        assert!(flow_rate(&times, Masses::Uniform(0.0), 0.0, 1.0).is_err());
+        assert!(flow_rate(&[f64::NAN], Masses::Uniform(1.0), 0.0, 1.0).is_err());
+        assert!(flow_rate(&times, Masses::PerCrossing(&ms[..2]), 0.0, 1.0).is_err());
+        assert!(block_average(&times, Masses::Uniform(1.0), 0.0, 2.0, 1).is_err());
+        assert!(blocking_analysis(&times, Masses::Uniform(1.0), 0.0, 2.0, 12, 4).is_err());
+        assert!(blocking_analysis(&times, Masses::Uniform(1.0), 0.0, 2.0, 16, 2).is_err());
+        assert!(flow_series(&times, Masses::Uniform(1.0), 0.0, 2.0, 3.0).is_err());
+        let s = flow_series(&times, Masses::Uniform(1.0), 0.0, 2.0, 0.5).unwrap();
+        assert_eq!(s.len(), 4);
+        assert!(s.iter().all(|i| i.count == 1 && i.w == 2.0));
+    }
+
+    /// Poisson crossings at rate λ for T: W_true = m λ, SE_true = m √(λ/T). W within 4 SE of the
+    /// truth; SE within 30 % of SE_true (the relative sd of an SE estimate from n_b blocks is
+    /// 1/√(2(n_b − 1)) ≈ 10 % for n_b = 50, so 30 % is a 3σ criterion).
+    #[test]
+    fn poisson_flow_rate_and_error() {
+        let mut rng = SplitMix64::new(42);
+        let (lambda, t_end) = (400.0, 100.0);
+        let times = poisson_times(&mut rng, lambda, t_end);
+        let w_true = M * lambda;
+        let se_true = M * (lambda / t_end).sqrt();
+        let b = block_average(&times, Masses::Uniform(M), 0.0, t_end, 50).unwrap();
+        assert!((b.w - w_true).abs() <= 4.0 * b.se, "{b:?}");
+        assert!((b.se / se_true - 1.0).abs() < 0.3, "{} vs {se_true}", b.se);
+        let f = flow_rate(&times, Masses::Uniform(M), 0.0, t_end).unwrap();
+        assert!((f.w - b.w).abs() < 1e-12 * f.w);
+        let ba = blocking_analysis(&times, Masses::Uniform(M), 0.0, t_end, 1024, 8).unwrap();
+        assert!(ba.plateau, "{ba:?}");
+        assert!((ba.w - w_true).abs() <= 4.0 * ba.se);
+        assert!((ba.se / se_true - 1.0).abs() < 0.3, "{ba:?}");
+        assert_eq!(ba.levels.len(), 8);
+        // Per-crossing masses equal to M give the same numbers.
+        let ms = vec![M; times.len()];
+        let b2 = block_average(&times, Masses::PerCrossing(&ms), 0.0, t_end, 50).unwrap();
+        assert!((b2.w - b.w).abs() < 1e-12 * b.w && (b2.se - b.se).abs() < 1e-9 * b.se);
+    }
+
+    /// Clustered crossings (events at rate μ, each giving K crossings spread over 0.5 s): the
+    /// count variance is μ T K², so SE_true = m K √(μ/T), √K times the naive Poisson value.
+    /// The blocking analysis must find the plateau at blocks longer than the cluster spread and
+    /// an SE within 30 % of SE_true, where small blocks underestimate it.
+    #[test]
+    fn blocking_finds_correlated_error() {
+        let mut rng = SplitMix64::new(7);
+        let (mu, k, t_end, spread) = (50.0, 4usize, 400.0, 0.5);
+        let mut times = Vec::new();
+        for t in poisson_times(&mut rng, mu, t_end) {
+            for _ in 0..k {
+                times.push(t + spread * rng.next_f64());
+            }
+        }
+        let se_true = M * k as f64 * (mu / t_end).sqrt();
+        let ba = blocking_analysis(&times, Masses::Uniform(M), 0.0, t_end, 4096, 16).unwrap();
+        let fine = ba.levels[0].se;
+        eprintln!(
+            "levels: {:?}",
+            ba.levels
+                .iter()
+                .map(|l| (l.block_len, l.se / se_true))
+                .collect::<Vec<_>>()
+        );
+        assert!(
+            fine < 0.75 * se_true,
+            "finest level should underestimate: {fine} vs {se_true}"
+        );
+        assert!(ba.plateau);
+        assert!(ba.block_len >= spread, "{ba:?}");
+        assert!(
+            (ba.se / se_true - 1.0).abs() < 0.3,
+            "{} vs {se_true}",
+            ba.se
+        );
+    }
+
+    #[test]
+    fn constant_series_is_steady() {
+        let series: Vec<FlowInterval> = (0..50)
+            .map(|k| FlowInterval {
+                t_start: 0.1 * k as f64,
+                t_end: 0.1 * (k + 1) as f64,
+                count: 3,
+                w: 0.1 * 3.0 / 0.1,
+            })
+            .collect();
+        let s = steady_state(&series, &SteadyCriteria::default()).unwrap();
+        assert!(s.steady);
+        assert_eq!(s.start_index, 0);
+        assert_eq!(s.slope, 0.0);
+        assert_eq!(s.se_w, 0.0);
+    }
+
+    /// Stationary Poisson flow: steady, with the detected start early in the series.
+    #[test]
+    fn stationary_noisy_series_is_steady() {
+        let mut rng = SplitMix64::new(11);
+        let times = poisson_times(&mut rng, 200.0, 60.0);
+        let series = flow_series(&times, Masses::Uniform(M), 0.0, 60.0, 0.5).unwrap();
+        let s = steady_state(&series, &SteadyCriteria::default()).unwrap();
+        assert!(s.steady);
+        assert!(s.start_time <= 15.0, "{s:?}");
+        assert!((s.mean_w - M * 200.0).abs() <= 4.0 * s.se_w);
+    }
+
+    /// Flow with rate λ(t) = λ∞ (1 − 0.8 e^{−t/τ}) (thinned Poisson process), five seeds: the
+    /// untruncated series fails the slope test (the transient is there to be detected), the
+    /// detected start lies after τ — up to τ the deficit 0.8 e^{−t/τ} ≥ 29 % is at least three
+    /// times the per-interval noise 1/√(λ∞ Δt) = 10 % — and the steady window's mean agrees with
+    /// m λ∞ within 4 SE (the transient left in the window is negligible).
+    #[test]
+    fn exponential_transient_is_flagged() {
+        let (lam, tau, t_end) = (200.0, 2.0, 60.0);
+        for seed in 1..=5 {
+            let mut rng = SplitMix64::new(seed);
+            let times: Vec<f64> = poisson_times(&mut rng, lam, t_end)
+                .into_iter()
+                .filter(|&t| rng.next_f64() < 1.0 - 0.8 * (-t / tau).exp())
+                .collect();
+            let series = flow_series(&times, Masses::Uniform(M), 0.0, t_end, 0.5).unwrap();
+            let full = window_stats(&series, 0, f64::NAN);
+            assert!(full.slope.abs() > 2.0 * full.slope_se);
+            let s = steady_state(&series, &SteadyCriteria::default()).unwrap();
+            eprintln!("seed {seed}: start {} s, steady {}", s.start_time, s.steady);
+            assert!(s.steady, "{s:?}");
+            assert!(s.start_time >= tau && s.start_time < t_end / 2.0, "{s:?}");
+            assert!((s.mean_w - M * lam).abs() <= 4.0 * s.se_w, "{s:?}");
+        }
+    }
+
+    #[test]
+    fn ramp_is_not_steady() {
+        let mut rng = SplitMix64::new(5);
+        let series: Vec<FlowInterval> = (0..100)
+            .map(|k| FlowInterval {
+                t_start: k as f64,
+                t_end: (k + 1) as f64,
+                count: 0,
+                w: 10.0 + 0.1 * k as f64 + 0.1 * rng.normal(),
+            })
+            .collect();
+        let s = steady_state(&series, &SteadyCriteria::default()).unwrap();
+        assert!(!s.steady);
+        assert!(s.start_index > 50, "{s:?}");
+        assert!(steady_state(&series[..5], &SteadyCriteria::default()).is_err());
+        let bad = SteadyCriteria {
+            z: 2.0,
+            min_intervals: 3,
+        };
+        assert!(steady_state(&series, &bad).is_err());
+    }
+
+    /// Exact for piecewise-constant profiles, and the SE formula by hand.
+    #[test]
+    fn w_from_profiles_piecewise_exact() {
+        let edges = [0.0, 1.0, 2.0];
+        let r = w_from_profiles(
+            &edges,
+            &[0.5, 0.25],
+            &[0.1, 0.0],
+            &[-2.0, -1.0],
+            &[0.0, 0.2],
+            3.0,
+        )
+        .unwrap();
+        let pi = std::f64::consts::PI;
+        // A = π, 3π.
+        let w = 3.0 * (0.5 * 2.0 * pi + 0.25 * 1.0 * 3.0 * pi);
+        assert!((r.w - w).abs() < 1e-14 * w);
+        let var = 9.0 * (pi * pi * (4.0 * 0.01) + 9.0 * pi * pi * (0.0625 * 0.04));
+        assert!((r.se - var.sqrt()).abs() < 1e-14 * r.se);
+        let e = w_from_profiles(
+            &[0.0, 1.0, 1.0],
+            &[0.5; 2],
+            &[0.0; 2],
+            &[-1.0; 2],
+            &[0.0; 2],
+            1.0,
+        )
+        .unwrap_err();
+        assert!(e
+            .to_string()
+            .starts_with("bin_edges[2] = 1 is out of range"));
+        assert!(w_from_profiles(
+            &edges,
+            &[f64::NAN, 0.1],
+            &[0.0; 2],
+            &[-1.0; 2],
+            &[0.0; 2],
+            1.0
+        )
+        .is_err());
+        assert!(
+            w_from_profiles(&edges, &[0.1; 2], &[-0.1, 0.0], &[-1.0; 2], &[0.0; 2], 1.0).is_err()
+        );
+        assert!(w_from_profiles(&edges, &[0.1; 3], &[0.0; 2], &[-1.0; 2], &[0.0; 2], 1.0).is_err());
+        assert!(w_from_profiles(&edges, &[0.1; 2], &[0.0; 2], &[-1.0; 2], &[0.0; 2], 0.0).is_err());
+    }
+
+    /// The paper's profiles φ = φ0 (1 − x²)^{1/4}, v = −√(2gR)(1 − x²)^{1/2}, x = r/R: with
+    /// ∫₀^R (1 − (r/R)²)^a 2πr dr = πR²/(a + 1) and a = 1/4 + 1/2 = 3/4,
+    /// W = ρ φ0 √(2gR) π R² · 4/7. Mid-point bin values converge to it as bins are refined.
+    #[test]
+    fn w_from_profiles_converges_to_closed_form() {
+        let (rho, phi0, g): (f64, f64, f64) = (7520.0, 0.6, 10.0);
+        let big_r = 11.0 / 64.0;
+        let v0 = (2.0 * g * big_r).sqrt();
+        let exact = rho * phi0 * v0 * std::f64::consts::PI * big_r * big_r * 4.0 / 7.0;
+        let mut last = f64::INFINITY;
+        for n in [10usize, 40, 160, 640, 2560] {
+            let edges: Vec<f64> = (0..=n).map(|k| big_r * k as f64 / n as f64).collect();
+            let mid = |k: usize| (0.5 * (edges[k] + edges[k + 1]) / big_r).powi(2);
+            let phi: Vec<f64> = (0..n).map(|k| phi0 * (1.0 - mid(k)).powf(0.25)).collect();
+            let v: Vec<f64> = (0..n).map(|k| -v0 * (1.0 - mid(k)).sqrt()).collect();
+            let r = w_from_profiles(&edges, &phi, &vec![0.0; n], &v, &vec![0.0; n], rho).unwrap();
+            let err = (r.w - exact).abs() / exact;
+            eprintln!("n = {n}: rel err {err:.3e}");
+            assert!(err < last);
+            last = err;
+            assert_eq!(r.se, 0.0);
+        }
+        assert!(last < 1e-4);
+    }
+}
