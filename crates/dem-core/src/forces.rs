@@ -71,7 +71,7 @@ fn row<const FRICTION: bool, S: SlotSink>(
             continue;
         }
         let dist = dist2.sqrt();
-        let n = if dist > 0.0 { d / dist } else { Vec3::z() };
+        let n = if dist > 0.0 { d * (1.0 / dist) } else { Vec3::z() };
         let mut vrel = vi - inp.vel[j];
         if FRICTION {
             vrel -= (wi + inp.omega[j] * rj).cross(&n);

@@ -745,6 +745,22 @@ impl Simulation {
             .fold(0.0, f64::max)
     }
 
+    /// Bytes held by the particle arrays, the neighbour lists, the history and the force scratch
+    /// buffers (capacities, so what is really allocated).
+    pub fn memory_bytes(&self) -> usize {
+        fn b<T>(v: &Vec<T>) -> usize {
+            v.capacity() * std::mem::size_of::<T>()
+        }
+        let p = &self.particles;
+        let particles = b(&p.id) + b(&p.pos) + b(&p.vel) + b(&p.omega) + b(&p.force) + b(&p.torque) + b(&p.radius)
+            + b(&p.mass) + b(&p.inv_mass) + b(&p.inv_inertia) + b(&p.orientation) + p.len() * 4;
+        let l = &self.list;
+        let list = b(&l.start) + b(&l.j) + b(&l.t_start) + b(&l.t_slot) + b(&self.pair_gamma) + b(&self.pair_hist) + b(&self.ref_pos);
+        let walls: usize = self.wall_lists.iter().map(|w| b(&w.particle) + b(&w.gamma) + b(&w.hist)).sum();
+        let s = &self.scratch;
+        particles + list + walls + b(&s.t_force) + b(&s.t_torque) + b(&s.slot_force) + b(&s.slot_torque)
+    }
+
     /// Orientation of the particle at storage index `k` (identity when not tracked).
     pub fn orientation(&self, k: usize) -> UnitQuaternion<f64> {
         self.particles

@@ -24,13 +24,19 @@ pub fn force(
     dt: f64,
 ) -> Vec3 {
     let mut h = *hist;
-    // Rotate the old elongation onto the current tangent plane, keeping its length.
+    // Rotate the old elongation onto the current tangent plane, keeping its length. The length
+    // correction √(h²/h_p²) = 1 + (h·n)²/(2 h_p²) + … rounds to exactly 1 when (h·n)² ≤ ε h², which
+    // is the common case (the normal turns by ~|v_t|Δt/d per step), so the square root and the
+    // division are only paid when they change the result.
     let h2 = h.norm_squared();
     if h2 > 0.0 {
-        h -= n * h.dot(n);
-        let hp2 = h.norm_squared();
-        if hp2 > 0.0 {
-            h *= (h2 / hp2).sqrt();
+        let hn = h.dot(n);
+        h -= n * hn;
+        if hn * hn > f64::EPSILON * h2 {
+            let hp2 = h.norm_squared();
+            if hp2 > 0.0 {
+                h *= (h2 / hp2).sqrt();
+            }
         }
     }
     h += vt * dt;
