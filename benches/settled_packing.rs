@@ -18,8 +18,17 @@ const RC: f64 = 32.0 * R;
 
 fn walls(hole: f64) -> Vec<Wall> {
     vec![
-        Wall::OrificePlate { z: 0.0, center_x: 0.0, center_y: 0.0, hole_radius: hole },
-        Wall::Cylinder { center_x: 0.0, center_y: 0.0, radius: RC },
+        Wall::OrificePlate {
+            z: 0.0,
+            center_x: 0.0,
+            center_y: 0.0,
+            hole_radius: hole,
+        },
+        Wall::Cylinder {
+            center_x: 0.0,
+            center_y: 0.0,
+            radius: RC,
+        },
     ]
 }
 
@@ -46,7 +55,10 @@ fn lattice(n: usize) -> Vec<ParticleInit> {
                     break 'outer;
                 }
                 let z = 1.05 * R + iz as f64 * a;
-                out.push(ParticleInit { velocity: Vec3::new(rnd(), rnd(), rnd()) * 0.2, ..ParticleInit::at_rest(Vec3::new(x, y, z), R) });
+                out.push(ParticleInit {
+                    velocity: Vec3::new(rnd(), rnd(), rnd()) * 0.2,
+                    ..ParticleInit::at_rest(Vec3::new(x, y, z), R)
+                });
             }
         }
     }
@@ -69,16 +81,26 @@ fn settled(n: usize, threads: usize) -> Vec<Vec3> {
             return buf
                 .chunks_exact(24)
                 .map(|c| {
-                    let v: Vec<f64> = c.chunks_exact(8).map(|b| f64::from_le_bytes(b.try_into().unwrap())).collect();
+                    let v: Vec<f64> = c
+                        .chunks_exact(8)
+                        .map(|b| f64::from_le_bytes(b.try_into().unwrap()))
+                        .collect();
                     Vec3::new(v[0], v[1], v[2])
                 })
                 .collect();
         }
     }
-    eprintln!("making a settled packing of {n} spheres (cached in {})", path.display());
+    eprintln!(
+        "making a settled packing of {n} spheres (cached in {})",
+        path.display()
+    );
     let t0 = Instant::now();
     // Pour: k_n = 1e6 N/m, Δt = 1e-5 s (77 steps per contact), e = 0.1, closed plate.
-    let soft = Material { kn: 1e6, restitution: 0.1, ..Material::paper() };
+    let soft = Material {
+        kn: 1e6,
+        restitution: 0.1,
+        ..Material::paper()
+    };
     let mut cfg = SceneConfig::new(soft, 1e-5);
     cfg.walls = walls(0.0);
     let mut sim = Simulation::new(cfg, threads).unwrap();
@@ -90,14 +112,19 @@ fn settled(n: usize, threads: usize) -> Vec<Vec3> {
     loop {
         sim.step(5000).unwrap();
         let k = ke(&sim);
-        eprintln!("  t = {:.2} s, kinetic energy per particle {k:.2e} J", sim.time());
+        eprintln!(
+            "  t = {:.2} s, kinetic energy per particle {k:.2e} J",
+            sim.time()
+        );
         if (k < 1e-6 && sim.time() > 0.3) || sim.time() > 3.0 {
             break;
         }
     }
     // Stiffen gradually to the paper's k_n, quenching velocities between stages.
     let p = sim.particles();
-    let mut pos: Vec<Vec3> = (0..n as u32).map(|id| p.pos[p.index_of(id).unwrap()]).collect();
+    let mut pos: Vec<Vec3> = (0..n as u32)
+        .map(|id| p.pos[p.index_of(id).unwrap()])
+        .collect();
     for kn in [2e6, 5e6, 1e7, 2e7, 5e7, 1e8, 1e8] {
         for _ in 0..3 {
             pos = relax(&pos, kn, threads);
@@ -127,14 +154,23 @@ fn paper_sim(pos: &[Vec3], threads: usize) -> Simulation {
 /// at 77 steps per contact and returns the positions by id.
 fn relax(pos: &[Vec3], kn: f64, threads: usize) -> Vec<Vec3> {
     let dt = 1e-6 * (1e8 / kn).sqrt();
-    let mut cfg = SceneConfig::new(Material { kn, restitution: 0.1, ..Material::paper() }, dt);
+    let mut cfg = SceneConfig::new(
+        Material {
+            kn,
+            restitution: 0.1,
+            ..Material::paper()
+        },
+        dt,
+    );
     cfg.walls = walls(0.0);
     let mut sim = Simulation::new(cfg, threads).unwrap();
     let init: Vec<_> = pos.iter().map(|&x| ParticleInit::at_rest(x, R)).collect();
     sim.add_particles(&init).unwrap();
     sim.step(2000).unwrap();
     let p = sim.particles();
-    (0..p.len() as u32).map(|id| p.pos[p.index_of(id).unwrap()]).collect()
+    (0..p.len() as u32)
+        .map(|id| p.pos[p.index_of(id).unwrap()])
+        .collect()
 }
 
 fn main() {
@@ -144,7 +180,14 @@ fn main() {
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         match a.as_str() {
-            "--threads" => threads = args.next().unwrap().split(',').map(|t| t.parse().unwrap()).collect(),
+            "--threads" => {
+                threads = args
+                    .next()
+                    .unwrap()
+                    .split(',')
+                    .map(|t| t.parse().unwrap())
+                    .collect()
+            }
             "--steps" => steps = args.next().unwrap().parse().unwrap(),
             "--bench" => {}
             s => {

@@ -1,19 +1,33 @@
-//! Force evaluation: the narrow phase over the Verlet list and the walls' lists.
+//! Force evaluation (the narrow phase) over the Verlet list and the walls' lists.
 //!
-//! Determinism: the force on particle k is always summed in the same order,
-//! `(Σ own slots in list order + Σ incoming slots in ascending partner order) + m g`, then each
-//! wall in scene order. With one thread the incoming part is scattered while the rows are walked
-//! (rows ascend, so each particle's incoming sum is complete when its own row starts); with several
-//! threads every slot's force is written to a per-slot buffer in parallel and then gathered through
-//! the transposed list. Both paths perform the same floating-point operations in the same order, so
-//! results are bit-identical for any thread count.
+//! Pairs, per chunk of [`CHUNK`] particles (rows):
+//! 1. *detect*: walk the chunk's slots and compact the ones in contact into a list (branch-free),
+//!    zeroing the results and dropping the history of pairs that have just separated;
+//! 2. *kernel*: evaluate the contact law four contacts at a time in SIMD lanes, writing the force
+//!    on i, n × F_t and the updated history per slot.
+//!
+//! Then, per particle k, *gather* in a fixed order: its own slots (as i) in list order, then its
+//! incoming slots (as j) in ascending partner order, then m g; walls are added afterwards in scene
+//! order. Every particle's sum therefore has the same operands in the same order whatever the number
+//! of threads, so results are bit-identical for any thread count.
 
+use crate::contact::lanes::V3;
 use crate::contact::{self, ContactOutput};
 use crate::material::ContactLaw;
 use crate::neighbor::NeighborList;
 use crate::particles::Vec3;
 use crate::walls::Wall;
 use rayon::prelude::*;
+use wide::f64x4 as Lanes;
+
+/// SIMD width of the pair kernel.
+const L: usize = 4;
+
+/// log2 of the number of particles per work chunk. Chunks are aligned to multiples of
+/// [`CHUNK`], so the chunk of particle i is `i >> CHUNK_SHIFT`.
+pub(crate) const CHUNK_SHIFT: u32 = 10;
+/// Particles per work chunk.
+pub(crate) const CHUNK: usize = 1 << CHUNK_SHIFT;
 
 /// Read-only inputs of the pair pass.
 pub(crate) struct PairInputs<'a> {
@@ -27,115 +41,43 @@ pub(crate) struct PairInputs<'a> {
     pub dt: f64,
 }
 
-/// Where a row's per-slot results go.
-trait SlotSink {
-    fn contact(&mut self, slot: usize, j: usize, f: &Vec3, tj: &Vec3);
-    fn miss(&mut self, slot: usize);
+/// Scratch buffers of the pair pass, laid out by slot: chunk c owns the slot range
+/// `start[bounds[c]]..start[bounds[c+1]]` of every buffer. Kept between steps to avoid
+/// allocation; [`Scratch::reset`] after each rebuild.
+#[derive(Debug, Default, Clone)]
+pub(crate) struct Scratch {
+    /// Slots in contact, packed at the front of each chunk's range.
+    contact_slots: Vec<u32>,
+    /// Contacts per chunk.
+    counts: Vec<usize>,
+    /// Force on the row particle i per slot (zero when apart), N.
+    force: Vec<Vec3>,
+    /// n × F_t per slot (zero when apart), N.
+    nxft: Vec<Vec3>,
+    /// Whether each slot touched at the last pass (history is dropped when a pair separates).
+    touching: Vec<bool>,
+    /// Per-particle incoming force and torque sums of one chunk (serial gather).
+    incoming: Vec<(Vec3, Vec3)>,
 }
 
-/// Evaluates row i (slots `base..end`), returning (Σ F on i, Σ torque on i). `hist` is the
-/// row's history slice (empty without friction).
-#[inline(always)]
-fn row<const FRICTION: bool, S: SlotSink>(
-    inp: &PairInputs<'_>,
-    i: usize,
-    hist: &mut [Vec3],
-    base: usize,
-    sink: &mut S,
-) -> (Vec3, Vec3) {
-    let end = inp.list.start[i + 1] as usize;
-    let xi = inp.pos[i];
-    let vi = inp.vel[i];
-    let ri = inp.radius[i];
-    let wi = if FRICTION {
-        inp.omega[i] * ri
-    } else {
-        Vec3::zeros()
-    };
-    let mut fi = Vec3::zeros();
-    let mut ti = Vec3::zeros();
-    for s in base..end {
-        let j = inp.list.j[s] as usize;
-        let d = xi - inp.pos[j];
-        let rj = inp.radius[j];
-        let rs = ri + rj;
-        let dist2 = d.norm_squared();
-        if dist2 >= rs * rs {
-            if FRICTION {
-                let h = &mut hist[s - base];
-                if *h != Vec3::zeros() {
-                    *h = Vec3::zeros();
-                }
-            }
-            sink.miss(s);
-            continue;
+impl Scratch {
+    /// Sizes the buffers for `nslots` slots after a neighbour-list rebuild. Every slot is marked
+    /// as possibly touching, so that the first pass drops the history of pairs found apart.
+    pub fn reset(&mut self, nslots: usize, friction: bool) {
+        self.contact_slots.resize(nslots, 0);
+        self.force.resize(nslots, Vec3::zeros());
+        if friction {
+            self.nxft.resize(nslots, Vec3::zeros());
         }
-        let dist = dist2.sqrt();
-        let n = if dist > 0.0 { d * (1.0 / dist) } else { Vec3::z() };
-        let mut vrel = vi - inp.vel[j];
-        if FRICTION {
-            vrel -= (wi + inp.omega[j] * rj).cross(&n);
-        }
-        let mut dummy = Vec3::zeros();
-        let h = if FRICTION {
-            &mut hist[s - base]
-        } else {
-            &mut dummy
-        };
-        let ContactOutput {
-            force, n_cross_ft, ..
-        } = contact::evaluate::<FRICTION>(inp.law, &n, rs - dist, &vrel, inp.gamma[s], h, inp.dt);
-        fi += force;
-        let tj = if FRICTION {
-            ti -= n_cross_ft * ri;
-            -(n_cross_ft * rj)
-        } else {
-            Vec3::zeros()
-        };
-        sink.contact(s, j, &force, &tj);
+        self.touching.clear();
+        self.touching.resize(nslots, true);
     }
-    (fi, ti)
-}
 
-struct ScatterSink<'a> {
-    t_force: &'a mut [Vec3],
-    t_torque: &'a mut [Vec3],
-    friction: bool,
-}
-
-impl SlotSink for ScatterSink<'_> {
-    #[inline(always)]
-    fn contact(&mut self, _slot: usize, j: usize, f: &Vec3, tj: &Vec3) {
-        self.t_force[j] -= f;
-        if self.friction {
-            self.t_torque[j] += tj;
-        }
-    }
-    #[inline(always)]
-    fn miss(&mut self, _slot: usize) {}
-}
-
-struct BufferSink<'a> {
-    base: usize,
-    slot_force: &'a mut [Vec3],
-    slot_torque: &'a mut [Vec3],
-    friction: bool,
-}
-
-impl SlotSink for BufferSink<'_> {
-    #[inline(always)]
-    fn contact(&mut self, slot: usize, _j: usize, f: &Vec3, tj: &Vec3) {
-        self.slot_force[slot - self.base] = *f;
-        if self.friction {
-            self.slot_torque[slot - self.base] = *tj;
-        }
-    }
-    #[inline(always)]
-    fn miss(&mut self, slot: usize) {
-        self.slot_force[slot - self.base] = Vec3::zeros();
-        if self.friction {
-            self.slot_torque[slot - self.base] = Vec3::zeros();
-        }
+    /// Bytes allocated.
+    pub fn bytes(&self) -> usize {
+        self.contact_slots.capacity() * 4
+            + self.touching.capacity()
+            + (self.force.capacity() + self.nxft.capacity()) * std::mem::size_of::<Vec3>()
     }
 }
 
@@ -148,44 +90,200 @@ pub(crate) struct PairOutputs<'a> {
     pub gravity: Vec3,
 }
 
-/// Scratch buffers of the force passes (kept between steps to avoid allocation).
-#[derive(Debug, Default, Clone)]
-pub(crate) struct Scratch {
-    pub t_force: Vec<Vec3>,
-    pub t_torque: Vec<Vec3>,
-    pub slot_force: Vec<Vec3>,
-    pub slot_torque: Vec<Vec3>,
+/// Loads `a[idx[l]]` into lane l. Callers guarantee every index is in bounds.
+#[inline(always)]
+fn lane3(a: &[Vec3], idx: &[usize; L]) -> V3<Lanes> {
+    debug_assert!(idx.iter().all(|&k| k < a.len()));
+    // SAFETY: indices come from the neighbour list and contact list built for these arrays.
+    let p: [&Vec3; L] = std::array::from_fn(|l| unsafe { a.get_unchecked(idx[l]) });
+    V3::new(
+        Lanes::new(std::array::from_fn(|l| p[l].x)),
+        Lanes::new(std::array::from_fn(|l| p[l].y)),
+        Lanes::new(std::array::from_fn(|l| p[l].z)),
+    )
 }
 
-/// Serial pair pass: writes force = Σ pairs + m g and torque = Σ pairs for every particle.
-pub(crate) fn pairs_serial<const FRICTION: bool>(
+/// Loads `a[idx[l]]` into lane l. Callers guarantee every index is in bounds.
+#[inline(always)]
+fn lane1(a: &[f64], idx: &[usize; L]) -> Lanes {
+    debug_assert!(idx.iter().all(|&k| k < a.len()));
+    // SAFETY: as in `lane3`.
+    Lanes::new(std::array::from_fn(|l| unsafe { *a.get_unchecked(idx[l]) }))
+}
+
+#[inline(always)]
+fn unlane(v: &V3<Lanes>) -> [Vec3; L] {
+    let (x, y, z) = (v.x.to_array(), v.y.to_array(), v.z.to_array());
+    std::array::from_fn(|l| Vec3::new(x[l], y[l], z[l]))
+}
+
+/// Mutable views of one chunk's part of the slot buffers.
+struct ChunkBuffers<'a> {
+    hist: &'a mut [Vec3],
+    touching: &'a mut [bool],
+    contact_slots: &'a mut [u32],
+    force: &'a mut [Vec3],
+    nxft: &'a mut [Vec3],
+}
+
+/// Detects and evaluates the contacts of rows `rows`, whose slots start at `slot_base`.
+/// Returns the number of contacts.
+fn chunk_pass<const FRICTION: bool>(
     inp: &PairInputs<'_>,
-    out: PairOutputs<'_>,
-    scratch: &mut Scratch,
-) {
-    let n = inp.pos.len();
-    scratch.t_force.clear();
-    scratch.t_force.resize(n, Vec3::zeros());
-    if FRICTION {
-        scratch.t_torque.clear();
-        scratch.t_torque.resize(n, Vec3::zeros());
-    }
-    let mut sink = ScatterSink {
-        t_force: &mut scratch.t_force,
-        t_torque: &mut scratch.t_torque,
-        friction: FRICTION,
-    };
-    for i in 0..n {
-        let base = inp.list.start[i] as usize;
-        let hist: &mut [Vec3] = if FRICTION {
-            &mut out.hist[base..inp.list.start[i + 1] as usize]
-        } else {
-            &mut []
+    rows: std::ops::Range<usize>,
+    slot_base: usize,
+    b: ChunkBuffers<'_>,
+) -> usize {
+    let list = inp.list;
+    let (pos, rad) = (inp.pos, inp.radius);
+    let slots = list.start[rows.start] as usize..list.start[rows.end] as usize;
+    debug_assert_eq!(slots.start, slot_base);
+    debug_assert!(list
+        .j
+        .iter()
+        .chain(&list.row)
+        .all(|&j| (j as usize) < pos.len() && (j as usize) < rad.len()));
+    // One flat loop over the chunk's slots (no per-row inner loop whose variable trip count would
+    // cost a mispredicted exit per particle).
+    let mut n = 0usize;
+    let pairs = list.row[slots.clone()].iter().zip(&list.j[slots]);
+    for (local, ((&i, &j), t)) in pairs.zip(b.touching.iter_mut()).enumerate() {
+        // SAFETY: the list was built for these particle arrays, so i, j < pos.len() = rad.len().
+        let (pi, pj, ri, rj) = unsafe {
+            (
+                pos.get_unchecked(i as usize),
+                pos.get_unchecked(j as usize),
+                *rad.get_unchecked(i as usize),
+                *rad.get_unchecked(j as usize),
+            )
         };
-        let (fi, ti) = row::<FRICTION, _>(inp, i, hist, base, &mut sink);
-        out.force[i] = (fi + sink.t_force[i]) + out.gravity * out.mass[i];
+        let rs = ri + rj;
+        let touching = (pi - pj).norm_squared() < rs * rs;
+        // SAFETY: n counts the contacts among the slots before this one, so n <= local, and
+        // local < touching.len() = contact_slots.len().
+        unsafe { *b.contact_slots.get_unchecked_mut(n) = local as u32 };
+        n += touching as usize;
+        let was = std::mem::replace(t, touching);
+        if !touching & was {
+            // The pair separated (or the list was rebuilt): its force and history end.
+            b.force[local] = Vec3::zeros();
+            if FRICTION {
+                b.nxft[local] = Vec3::zeros();
+                b.hist[local] = Vec3::zeros();
+            }
+        }
+    }
+    kernel::<FRICTION>(inp, slot_base, n, b);
+    n
+}
+
+/// Evaluates the `n` contacts packed at the front of `b.contact_slots`, [`L`] at a time.
+#[inline(never)]
+fn kernel<const FRICTION: bool>(
+    inp: &PairInputs<'_>,
+    slot_base: usize,
+    n: usize,
+    b: ChunkBuffers<'_>,
+) {
+    let list = inp.list;
+    let law = inp.law;
+    let zero = Lanes::splat(0.0);
+    let one = Lanes::splat(1.0);
+    let mut k = 0;
+    while k < n {
+        let valid = (n - k).min(L);
+        let hl: [usize; L] =
+            std::array::from_fn(|l| b.contact_slots[k + l.min(valid - 1)] as usize);
+        let sl: [usize; L] = std::array::from_fn(|l| hl[l] + slot_base);
+        let ii: [usize; L] = std::array::from_fn(|l| list.row[sl[l]] as usize);
+        let jj: [usize; L] = std::array::from_fn(|l| list.j[sl[l]] as usize);
+        let d = lane3(inp.pos, &ii) - lane3(inp.pos, &jj);
+        let ri = lane1(inp.radius, &ii);
+        let rj = lane1(inp.radius, &jj);
+        let dist = d.norm2().sqrt();
+        let nonzero = dist.simd_gt(zero);
+        let inv = nonzero.select(one / nonzero.select(dist, one), zero);
+        let n_hat = V3::select(nonzero, &d.scale(inv), &V3::new(zero, zero, one));
+        let mut vrel = lane3(inp.vel, &ii) - lane3(inp.vel, &jj);
+        let mut h = V3::zero();
         if FRICTION {
-            out.torque[i] = ti + sink.t_torque[i];
+            let w = lane3(inp.omega, &ii).scale(ri) + lane3(inp.omega, &jj).scale(rj);
+            vrel = vrel - w.cross(&n_hat);
+            h = lane3(b.hist, &hl);
+        }
+        let gamma = lane1(inp.gamma, &sl);
+        let ContactOutput {
+            force, n_cross_ft, ..
+        } = contact::evaluate::<Lanes, FRICTION>(
+            law,
+            &n_hat,
+            ri + rj - dist,
+            &vrel,
+            gamma,
+            &mut h,
+            inp.dt,
+        );
+        let f = unlane(&force);
+        let t = unlane(&n_cross_ft);
+        let hv = unlane(&h);
+        for l in 0..valid {
+            b.force[hl[l]] = f[l];
+            if FRICTION {
+                b.nxft[hl[l]] = t[l];
+                b.hist[hl[l]] = hv[l];
+            }
+        }
+        k += L;
+    }
+}
+
+/// Sums the pair forces of particles `range`: force = (Σ own slots in list order) +
+/// (Σ incoming slots in ascending partner order) + m g, and likewise for the torque. Both sums are
+/// flat loops over slots (no per-particle inner loop), accumulated in `force`/`torque` and in the
+/// caller's `incoming` buffers.
+#[allow(clippy::too_many_arguments)]
+fn gather<const FRICTION: bool>(
+    list: &NeighborList,
+    scratch: &Scratch,
+    range: std::ops::Range<usize>,
+    force: &mut [Vec3],
+    torque: &mut [Vec3],
+    incoming: &mut [(Vec3, Vec3)],
+    radius: &[f64],
+    mass: &[f64],
+    gravity: Vec3,
+) {
+    let base = range.start;
+    let (cf, ct) = (&scratch.force, &scratch.nxft);
+    force.fill(Vec3::zeros());
+    if FRICTION {
+        torque.fill(Vec3::zeros());
+    }
+    incoming.fill((Vec3::zeros(), Vec3::zeros()));
+    let own = list.start[range.start] as usize..list.start[range.end] as usize;
+    for (s, &i) in own.clone().zip(&list.row[own]) {
+        let k = i as usize - base;
+        force[k] += cf[s];
+        if FRICTION {
+            torque[k] += ct[s];
+        }
+    }
+    let inc = list.t_start[range.start] as usize..list.t_start[range.end] as usize;
+    for (&s, &col) in list.t_slot[inc.clone()].iter().zip(&list.t_col[inc]) {
+        let k = col as usize - base;
+        debug_assert!((s as usize) < cf.len());
+        // SAFETY: t_slot holds slot indices of this list, and the buffers have one entry per slot.
+        unsafe {
+            incoming[k].0 -= cf.get_unchecked(s as usize);
+            if FRICTION {
+                incoming[k].1 += ct.get_unchecked(s as usize);
+            }
+        }
+    }
+    for (k, inc) in incoming.iter().enumerate() {
+        force[k] = (force[k] + inc.0) + gravity * mass[base + k];
+        if FRICTION {
+            torque[k] = (torque[k] + inc.1) * (-radius[base + k]);
         }
     }
 }
@@ -201,89 +299,103 @@ pub(crate) fn split_at_bounds<'a, T>(mut v: &'a mut [T], bounds: &[usize]) -> Ve
     out
 }
 
-/// Parallel pair pass (same arithmetic as [`pairs_serial`]). `bounds`: particle chunk limits.
-#[allow(clippy::needless_range_loop)] // index k addresses several arrays and the transposed list
-pub(crate) fn pairs_parallel<const FRICTION: bool>(
+/// The pair pass: writes force = Σ pairs + m g and torque = Σ pairs for every particle.
+/// `bounds` are the particle chunk limits (multiples of [`CHUNK`]); `parallel` runs the chunks on
+/// the current rayon pool. `scratch` must have been [`Scratch::reset`] for this list.
+///
+/// Serially, each chunk is gathered right after its own contacts are evaluated: all the slots a
+/// particle gathers belong to rows at or below its own, so they are complete, and still in cache.
+/// In parallel, all chunks are evaluated first and gathered afterwards. The sums are the same.
+pub(crate) fn pairs<const FRICTION: bool>(
     inp: &PairInputs<'_>,
     out: PairOutputs<'_>,
     scratch: &mut Scratch,
     bounds: &[usize],
+    parallel: bool,
 ) {
-    let nslot = inp.list.len();
-    scratch.slot_force.resize(nslot, Vec3::zeros());
-    if FRICTION {
-        scratch.slot_torque.resize(nslot, Vec3::zeros());
+    let list = inp.list;
+    let slot_bounds: Vec<usize> = bounds.iter().map(|&b| list.start[b] as usize).collect();
+    let nchunks = bounds.len() - 1;
+    scratch.counts.resize(nchunks, 0);
+    let (mass, gravity) = (out.mass, out.gravity);
+    if !parallel {
+        for c in 0..nchunks {
+            let (sa, sb) = (slot_bounds[c], slot_bounds[c + 1]);
+            let (hist, nxft): (&mut [Vec3], &mut [Vec3]) = if FRICTION {
+                (&mut out.hist[sa..sb], &mut scratch.nxft[sa..sb])
+            } else {
+                (&mut [], &mut [])
+            };
+            let b = ChunkBuffers {
+                hist,
+                touching: &mut scratch.touching[sa..sb],
+                contact_slots: &mut scratch.contact_slots[sa..sb],
+                force: &mut scratch.force[sa..sb],
+                nxft,
+            };
+            scratch.counts[c] = chunk_pass::<FRICTION>(inp, bounds[c]..bounds[c + 1], sa, b);
+            let (pa, pb) = (bounds[c], bounds[c + 1]);
+            let torque: &mut [Vec3] = if FRICTION {
+                &mut out.torque[pa..pb]
+            } else {
+                &mut []
+            };
+            scratch.incoming.resize(pb - pa, Default::default());
+            let mut incoming = std::mem::take(&mut scratch.incoming);
+            gather::<FRICTION>(
+                list,
+                scratch,
+                pa..pb,
+                &mut out.force[pa..pb],
+                torque,
+                &mut incoming,
+                inp.radius,
+                mass,
+                gravity,
+            );
+            scratch.incoming = incoming;
+        }
+        return;
     }
-    let slot_bounds: Vec<usize> = bounds.iter().map(|&b| inp.list.start[b] as usize).collect();
     {
-        let forces = split_at_bounds(&mut out.force[..], bounds);
-        let torques = split_at_bounds(&mut out.torque[..], if FRICTION { bounds } else { &[0, 0] });
-        let hists = split_at_bounds(
-            &mut out.hist[..],
-            if FRICTION { &slot_bounds } else { &[0, 0] },
-        );
-        let sf = split_at_bounds(&mut scratch.slot_force[..], &slot_bounds);
-        let st = split_at_bounds(
-            &mut scratch.slot_torque[..],
-            if FRICTION { &slot_bounds } else { &[0, 0] },
-        );
-        let mut torques = torques.into_iter();
-        let mut hists = hists.into_iter();
-        let mut st = st.into_iter();
-        let tasks: Vec<_> = forces
+        let fb: &[usize] = if FRICTION { &slot_bounds } else { &[0, 0] };
+        let mut hist = split_at_bounds(&mut out.hist[..], fb).into_iter();
+        let mut nxft = split_at_bounds(&mut scratch.nxft[..], fb).into_iter();
+        let tc = split_at_bounds(&mut scratch.touching[..], &slot_bounds);
+        let cs = split_at_bounds(&mut scratch.contact_slots[..], &slot_bounds);
+        let cf = split_at_bounds(&mut scratch.force[..], &slot_bounds);
+        let tasks: Vec<_> = tc
             .into_iter()
-            .zip(sf)
+            .zip(cs)
+            .zip(cf)
             .enumerate()
-            .map(|(c, (f, sf))| {
-                let (t, h, st) = if FRICTION {
-                    (
-                        torques.next().unwrap(),
-                        hists.next().unwrap(),
-                        st.next().unwrap(),
-                    )
+            .map(|(c, ((touching, contact_slots), force))| {
+                let (hist, nxft) = if FRICTION {
+                    (hist.next().unwrap(), nxft.next().unwrap())
                 } else {
-                    (&mut [][..], &mut [][..], &mut [][..])
+                    (&mut [][..], &mut [][..])
                 };
-                (c, f, t, h, sf, st)
+                (
+                    c,
+                    ChunkBuffers {
+                        hist,
+                        touching,
+                        contact_slots,
+                        force,
+                        nxft,
+                    },
+                )
             })
             .collect();
-        tasks.into_par_iter().for_each(|(c, f, t, h, sf, st)| {
-            let sbase = slot_bounds[c];
-            let mut sink = BufferSink {
-                base: sbase,
-                slot_force: sf,
-                slot_torque: st,
-                friction: FRICTION,
-            };
-            for i in bounds[c]..bounds[c + 1] {
-                let base = inp.list.start[i] as usize;
-                let end = inp.list.start[i + 1] as usize;
-                let hist: &mut [Vec3] = if FRICTION {
-                    &mut h[base - sbase..end - sbase]
-                } else {
-                    &mut []
-                };
-                let (fi, ti) = row::<FRICTION, _>(inp, i, hist, base, &mut sink);
-                f[i - bounds[c]] = fi;
-                if FRICTION {
-                    t[i - bounds[c]] = ti;
-                }
-            }
-        });
+        let run = |(c, b): (usize, ChunkBuffers<'_>)| {
+            chunk_pass::<FRICTION>(inp, bounds[c]..bounds[c + 1], slot_bounds[c], b)
+        };
+        scratch.counts = tasks.into_par_iter().map(run).collect();
     }
-    // Gather incoming slots in ascending partner order.
-    let slot_force = &scratch.slot_force;
-    let slot_torque = &scratch.slot_torque;
-    let list = inp.list;
-    let gravity = out.gravity;
-    let mass = out.mass;
+    let scratch = &*scratch;
     let forces = split_at_bounds(&mut out.force[..], bounds);
-    let torques: Vec<&mut [Vec3]> = if FRICTION {
-        split_at_bounds(&mut out.torque[..], bounds)
-    } else {
-        Vec::new()
-    };
-    let mut torques = torques.into_iter();
+    let mut torques =
+        split_at_bounds(&mut out.torque[..], if FRICTION { bounds } else { &[0, 0] }).into_iter();
     let tasks: Vec<_> = forces
         .into_iter()
         .enumerate()
@@ -300,23 +412,18 @@ pub(crate) fn pairs_parallel<const FRICTION: bool>(
         })
         .collect();
     tasks.into_par_iter().for_each(|(c, f, t)| {
-        for k in bounds[c]..bounds[c + 1] {
-            let a = list.t_start[k] as usize;
-            let b = list.t_start[k + 1] as usize;
-            let mut acc = Vec3::zeros();
-            let mut acc_t = Vec3::zeros();
-            for &s in &list.t_slot[a..b] {
-                acc -= slot_force[s as usize];
-                if FRICTION {
-                    acc_t += slot_torque[s as usize];
-                }
-            }
-            let kk = k - bounds[c];
-            f[kk] = (f[kk] + acc) + gravity * mass[k];
-            if FRICTION {
-                t[kk] += acc_t;
-            }
-        }
+        let mut incoming = vec![Default::default(); f.len()];
+        gather::<FRICTION>(
+            list,
+            scratch,
+            bounds[c]..bounds[c + 1],
+            f,
+            t,
+            &mut incoming,
+            inp.radius,
+            mass,
+            gravity,
+        )
     });
 }
 
@@ -359,16 +466,24 @@ pub(crate) fn wall_pass<const FRICTION: bool>(
         if FRICTION {
             vrel -= (omega[i] * ri).cross(&n);
         }
-        let mut dummy = Vec3::zeros();
-        let h = if FRICTION {
-            &mut wl.hist[e]
+        let mut h: V3<f64> = if FRICTION {
+            wl.hist[e].into()
         } else {
-            &mut dummy
+            V3::zero()
         };
-        let out = contact::evaluate::<FRICTION>(law, &n, ri - dist, &vrel, wl.gamma[e], h, dt);
-        force[i] += out.force;
+        let out = contact::evaluate::<f64, FRICTION>(
+            law,
+            &n.into(),
+            ri - dist,
+            &vrel.into(),
+            wl.gamma[e],
+            &mut h,
+            dt,
+        );
+        force[i] += Vec3::from(out.force);
         if FRICTION {
-            torque[i] -= out.n_cross_ft * ri;
+            wl.hist[e] = h.into();
+            torque[i] -= Vec3::from(out.n_cross_ft) * ri;
         }
     }
 }

@@ -110,10 +110,14 @@ pub struct NeighborList {
     pub start: Vec<u32>,
     /// Partner of each slot (storage index, > row index).
     pub j: Vec<u32>,
+    /// Row (storage index i) of each slot.
+    pub row: Vec<u32>,
     /// Transposed row offsets, length n + 1.
     pub t_start: Vec<u32>,
     /// Slots (i, j) with this particle as j, ascending in i.
     pub t_slot: Vec<u32>,
+    /// The particle j of each transposed entry.
+    pub t_col: Vec<u32>,
     /// Skin used for the build, m.
     pub skin: f64,
 }
@@ -170,11 +174,17 @@ impl NeighborList {
             j.extend_from_slice(&row);
             start.push(j.len() as u32);
         }
+        let mut slot_row = Vec::with_capacity(j.len());
+        for i in 0..n {
+            slot_row.resize(start[i + 1] as usize, i as u32);
+        }
         let mut list = NeighborList {
             start,
             j,
+            row: slot_row,
             t_start: Vec::new(),
             t_slot: Vec::new(),
+            t_col: Vec::new(),
             skin,
         };
         list.build_transpose(n);
@@ -196,6 +206,9 @@ impl NeighborList {
             t_slot[fill[jj as usize] as usize] = slot as u32;
             fill[jj as usize] += 1;
         }
+        self.t_col = (0..n)
+            .flat_map(|k| std::iter::repeat_n(k as u32, (t_start[k + 1] - t_start[k]) as usize))
+            .collect();
         self.t_start = t_start;
         self.t_slot = t_slot;
     }

@@ -25,8 +25,7 @@ use crate::{contact, integrator};
 use nalgebra::UnitQuaternion;
 use rayon::prelude::*;
 
-/// Particles per parallel work chunk (results do not depend on it).
-const CHUNK: usize = 1024;
+use crate::forces::CHUNK;
 
 /// Everything about a scene except its particles.
 #[derive(Debug, Clone, PartialEq)]
@@ -55,7 +54,7 @@ impl SceneConfig {
             dt,
             gravity: Vec3::new(0.0, 0.0, -10.0),
             track_orientation: false,
-            skin_fraction: 0.15,
+            skin_fraction: 0.1,
             sort_interval: 1000,
             walls: Vec::new(),
         }
@@ -500,11 +499,7 @@ impl Simulation {
             mass: &p.mass,
             gravity: self.cfg.gravity,
         };
-        if self.threads == 1 {
-            forces::pairs_serial::<F>(&inp, out, &mut self.scratch);
-        } else {
-            forces::pairs_parallel::<F>(&inp, out, &mut self.scratch, &self.bounds);
-        }
+        forces::pairs::<F>(&inp, out, &mut self.scratch, &self.bounds, self.threads > 1);
         for (wall, wl) in self.cfg.walls.iter().zip(self.wall_lists.iter_mut()) {
             forces::wall_pass::<F>(
                 wall,
@@ -607,6 +602,7 @@ impl Simulation {
             };
         }
         self.ref_pos.clone_from(&p.pos);
+        self.scratch.reset(self.list.len(), friction);
         let n = p.len();
         self.bounds = (0..n).step_by(CHUNK).chain(std::iter::once(n)).collect();
         if self.bounds.len() == 1 {
@@ -752,13 +748,34 @@ impl Simulation {
             v.capacity() * std::mem::size_of::<T>()
         }
         let p = &self.particles;
-        let particles = b(&p.id) + b(&p.pos) + b(&p.vel) + b(&p.omega) + b(&p.force) + b(&p.torque) + b(&p.radius)
-            + b(&p.mass) + b(&p.inv_mass) + b(&p.inv_inertia) + b(&p.orientation) + p.len() * 4;
+        let particles = b(&p.id)
+            + b(&p.pos)
+            + b(&p.vel)
+            + b(&p.omega)
+            + b(&p.force)
+            + b(&p.torque)
+            + b(&p.radius)
+            + b(&p.mass)
+            + b(&p.inv_mass)
+            + b(&p.inv_inertia)
+            + b(&p.orientation)
+            + p.len() * 4;
         let l = &self.list;
-        let list = b(&l.start) + b(&l.j) + b(&l.t_start) + b(&l.t_slot) + b(&self.pair_gamma) + b(&self.pair_hist) + b(&self.ref_pos);
-        let walls: usize = self.wall_lists.iter().map(|w| b(&w.particle) + b(&w.gamma) + b(&w.hist)).sum();
+        let list = b(&l.start)
+            + b(&l.j)
+            + b(&l.row)
+            + b(&l.t_start)
+            + b(&l.t_slot)
+            + b(&self.pair_gamma)
+            + b(&self.pair_hist)
+            + b(&self.ref_pos);
+        let walls: usize = self
+            .wall_lists
+            .iter()
+            .map(|w| b(&w.particle) + b(&w.gamma) + b(&w.hist))
+            .sum();
         let s = &self.scratch;
-        particles + list + walls + b(&s.t_force) + b(&s.t_torque) + b(&s.slot_force) + b(&s.slot_torque)
+        particles + list + walls + s.bytes()
     }
 
     /// Orientation of the particle at storage index `k` (identity when not tracked).

@@ -7,8 +7,13 @@ use pyo3::prelude::*;
 /// reduced mass `m_eff` (kg): returns (gamma_n in kg/s, t_c in s or None when overdamped).
 #[pyfunction]
 fn contact_time(kn: f64, restitution: f64, m_eff: f64) -> PyResult<(f64, Option<f64>)> {
-    let mat = dem_core::Material { kn, restitution, ..dem_core::Material::paper() };
-    mat.validate().map_err(|e| pyo3::exceptions::PyValueError::new_err(e.to_string()))?;
+    let mat = dem_core::Material {
+        kn,
+        restitution,
+        ..dem_core::Material::paper()
+    };
+    mat.validate()
+        .map_err(|e| pyo3::exceptions::PyValueError::new_err(e.to_string()))?;
     if !(m_eff.is_finite() && m_eff > 0.0) {
         return Err(pyo3::exceptions::PyValueError::new_err(format!(
             "invalid m_eff = {m_eff}: allowed a finite number > 0"

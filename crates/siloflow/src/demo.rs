@@ -21,13 +21,25 @@ pub fn run(p: &DemoParams) -> dem_core::Result<()> {
     let r = 1.0 / 64.0;
     // The paper's steel beads softened 100x (k_n = 1e6 N/m), with Δt 10x larger so that a contact
     // still takes ~77 steps.
-    let mat = Material { kn: 1e6, ..Material::paper() };
+    let mat = Material {
+        kn: 1e6,
+        ..Material::paper()
+    };
     let mut cfg = SceneConfig::new(mat, 1e-5);
     let container = 8.0 * r;
     let hole = 5.0 * r;
     cfg.walls = vec![
-        Wall::OrificePlate { z: 0.0, center_x: 0.0, center_y: 0.0, hole_radius: 0.0 },
-        Wall::Cylinder { center_x: 0.0, center_y: 0.0, radius: container },
+        Wall::OrificePlate {
+            z: 0.0,
+            center_x: 0.0,
+            center_y: 0.0,
+            hole_radius: 0.0,
+        },
+        Wall::Cylinder {
+            center_x: 0.0,
+            center_y: 0.0,
+            radius: container,
+        },
     ];
     let mut sim = Simulation::new(cfg, p.threads)?;
     // A loose lattice with small pseudo-random velocities.
@@ -44,7 +56,9 @@ pub fn run(p: &DemoParams) -> dem_core::Result<()> {
                 if init.len() == p.particles {
                     break 'fill;
                 }
-                k = k.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                k = k
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
                 let u = (k >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
                 init.push(ParticleInit {
                     velocity: Vec3::new(0.3 * u, -0.2 * u, 0.0),
@@ -73,7 +87,12 @@ pub fn run(p: &DemoParams) -> dem_core::Result<()> {
     let settle_steps = (p.settle_time / dt).round() as u64;
     sim.step(settle_steps)?;
     let e = sim.energy();
-    let top = sim.particles().pos.iter().map(|x| x.z).fold(f64::NEG_INFINITY, f64::max);
+    let top = sim
+        .particles()
+        .pos
+        .iter()
+        .map(|x| x.z)
+        .fold(f64::NEG_INFINITY, f64::max);
     println!(
         "  settled for {:.2} s: kinetic energy {:.3e} J ({:.2e} J per particle), column top z = {top:.3} m, max overlap {:.2} % of r",
         p.settle_time,
@@ -82,8 +101,17 @@ pub fn run(p: &DemoParams) -> dem_core::Result<()> {
         100.0 * sim.max_overlap_ratio()
     );
     sim.set_walls(vec![
-        Wall::OrificePlate { z: 0.0, center_x: 0.0, center_y: 0.0, hole_radius: hole },
-        Wall::Cylinder { center_x: 0.0, center_y: 0.0, radius: container },
+        Wall::OrificePlate {
+            z: 0.0,
+            center_x: 0.0,
+            center_y: 0.0,
+            hole_radius: hole,
+        },
+        Wall::Cylinder {
+            center_x: 0.0,
+            center_y: 0.0,
+            radius: container,
+        },
     ])?;
     let discharge_steps = (p.discharge_time / dt).round() as u64;
     let chunk = (discharge_steps / 10).max(1);
@@ -93,7 +121,10 @@ pub fn run(p: &DemoParams) -> dem_core::Result<()> {
         sim.step(n)?;
         done += n;
         let below = sim.particles().pos.iter().filter(|x| x.z < 0.0).count();
-        println!("  t = {:.3} s after opening a hole of radius {hole:.4} m: {below} spheres have left", done as f64 * dt);
+        println!(
+            "  t = {:.3} s after opening a hole of radius {hole:.4} m: {below} spheres have left",
+            done as f64 * dt
+        );
     }
     let wall = t0.elapsed().as_secs_f64();
     let steps = settle_steps + discharge_steps;

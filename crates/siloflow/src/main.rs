@@ -34,7 +34,12 @@ enum Command {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Demo { particles, threads, settle, discharge } => demo::run(&demo::DemoParams {
+        Command::Demo {
+            particles,
+            threads,
+            settle,
+            discharge,
+        } => demo::run(&demo::DemoParams {
             particles,
             threads,
             settle_time: settle,

@@ -5,50 +5,61 @@
 //!
 //! The tangential part is compiled in or out of the force kernels by a const generic
 //! (`FRICTION`), chosen once per call to `step`: a frictionless scene stores no history and does
-//! no torque work.
+//! no torque work. The law is written once over [`lanes::Real`], so the same source evaluates one
+//! wall contact (`f64`) or four pair contacts at a time (`f64x4`), bit for bit alike.
 //!
 //! Conventions for a pair (i, j): n = (x_i − x_j)/|x_i − x_j| points from j to i, the overlap is
 //! δ = r_i + r_j − |x_i − x_j|, and the relative velocity of i's surface with respect to j's at the
 //! contact point is v_rel = v_i − v_j − (r_i ω_i + r_j ω_j) × n. A wall is a body with r_j = 0,
-//! v_j = ω_j = 0 and n pointing from the wall into the particle.
+//! v_j = ω_j = 0 and n pointing from the wall into the particle. The torques are
+//! T_i = −r_i n × F_t and T_j = −r_j n × F_t (contact point on each sphere's surface).
 
+pub mod lanes;
 pub mod normal;
 pub mod tangential;
 
 use crate::material::ContactLaw;
-use crate::particles::Vec3;
+use lanes::{Real, V3};
 
-/// Force and torques of one contact.
+/// Force and torque arm of one contact (or of one lane of contacts).
 #[derive(Debug, Clone, Copy)]
-pub struct ContactOutput {
+pub struct ContactOutput<T> {
     /// Force on particle i (the partner receives the negative), N.
-    pub force: Vec3,
+    pub force: V3<T>,
     /// n × F_t, N (torque on i is −r_i n × F_t, on j is −r_j n × F_t).
-    pub n_cross_ft: Vec3,
+    pub n_cross_ft: V3<T>,
     /// Normal force magnitude (positive = repulsive), N.
-    pub fn_mag: f64,
+    pub fn_mag: T,
 }
 
-/// Evaluates one contact with unit normal `n`, overlap `delta` > 0 and relative velocity `vrel`,
+/// Evaluates a contact with unit normal `n`, overlap `delta` > 0 and relative velocity `vrel`,
 /// damping `gamma_n` for this pair's reduced mass, updating the tangential history `hist`.
 #[inline(always)]
-pub fn evaluate<const FRICTION: bool>(
+pub fn evaluate<T: Real, const FRICTION: bool>(
     law: &ContactLaw,
-    n: &Vec3,
-    delta: f64,
-    vrel: &Vec3,
-    gamma_n: f64,
-    hist: &mut Vec3,
+    n: &V3<T>,
+    delta: T,
+    vrel: &V3<T>,
+    gamma_n: T,
+    hist: &mut V3<T>,
     dt: f64,
-) -> ContactOutput {
+) -> ContactOutput<T> {
     let vn = vrel.dot(n);
     let fn_mag = normal::force(law, delta, vn, gamma_n);
-    let mut force = n * fn_mag;
-    let mut n_cross_ft = Vec3::zeros();
+    let mut force = n.scale(fn_mag);
+    let mut n_cross_ft = V3::zero();
     if FRICTION {
-        let vt = vrel - n * vn;
-        let ft = tangential::force(law, n, &vt, gamma_n * law.gamma_t_ratio, fn_mag, hist, dt);
-        force += ft;
+        let vt = *vrel - n.scale(vn);
+        let ft = tangential::force(
+            law,
+            n,
+            &vt,
+            gamma_n * T::splat(law.gamma_t_ratio),
+            fn_mag,
+            hist,
+            dt,
+        );
+        force = force + ft;
         n_cross_ft = n.cross(&ft);
     }
     ContactOutput {

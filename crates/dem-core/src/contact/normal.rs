@@ -6,15 +6,16 @@
 //! releases when k_n δ + γ_n δ̇ first reaches zero, slightly before δ = 0, and the restitution is
 //! higher than the target (see the restitution tests for the exact value).
 
+use super::lanes::Real;
 use crate::material::ContactLaw;
 
 /// Normal force magnitude (positive pushes the bodies apart), N.
 /// `delta`: overlap (m); `vn`: normal relative velocity v_rel·n (m/s); `gamma_n`: damping (kg/s).
 #[inline(always)]
-pub fn force(law: &ContactLaw, delta: f64, vn: f64, gamma_n: f64) -> f64 {
-    let f = law.kn * delta - gamma_n * vn;
+pub fn force<T: Real>(law: &ContactLaw, delta: T, vn: T, gamma_n: T) -> T {
+    let f = T::splat(law.kn) * delta - gamma_n * vn;
     if law.clip {
-        f.max(0.0)
+        f.positive_part()
     } else {
         f
     }

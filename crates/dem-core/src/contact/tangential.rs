@@ -8,44 +8,51 @@
 //! ξ = −(F_t + γ_t v_t)/k_t, so that the stored elongation matches the force actually applied.
 //! The history is dropped (set to zero) when the contact opens.
 
+use super::lanes::{Real, V3};
 use crate::material::ContactLaw;
 use crate::particles::Vec3;
 
 /// Tangential force on i (N), updating `hist` (m). `vt`: tangential relative velocity (m/s),
 /// `gamma_t`: tangential damping (kg/s), `fn_mag`: normal force (N), `dt`: time step (s).
 #[inline(always)]
-pub fn force(
+pub fn force<T: Real>(
     law: &ContactLaw,
-    n: &Vec3,
-    vt: &Vec3,
-    gamma_t: f64,
-    fn_mag: f64,
-    hist: &mut Vec3,
+    n: &V3<T>,
+    vt: &V3<T>,
+    gamma_t: T,
+    fn_mag: T,
+    hist: &mut V3<T>,
     dt: f64,
-) -> Vec3 {
+) -> V3<T> {
+    let zero = T::splat(0.0);
     let mut h = *hist;
     // Rotate the old elongation onto the current tangent plane, keeping its length. The length
     // correction √(h²/h_p²) = 1 + (h·n)²/(2 h_p²) + … rounds to exactly 1 when (h·n)² ≤ ε h², which
     // is the common case (the normal turns by ~|v_t|Δt/d per step), so the square root and the
     // division are only paid when they change the result.
-    let h2 = h.norm_squared();
-    if h2 > 0.0 {
-        let hn = h.dot(n);
-        h -= n * hn;
-        if hn * hn > f64::EPSILON * h2 {
-            let hp2 = h.norm_squared();
-            if hp2 > 0.0 {
-                h *= (h2 / hp2).sqrt();
-            }
-        }
+    let h2 = h.norm2();
+    let hn = h.dot(n);
+    h = h - n.scale(hn);
+    let rescale = (hn * hn).gt(T::splat(f64::EPSILON) * h2);
+    if T::any(rescale) {
+        let hp2 = h.norm2();
+        let ok = hp2.gt(zero);
+        let safe = T::select(ok, hp2, T::splat(1.0));
+        let factor = T::select(ok, (h2 / safe).sqrt(), T::splat(1.0));
+        h = V3::select(rescale, &h.scale(factor), &h);
     }
-    h += vt * dt;
-    let mut ft = -(h * law.kt) - vt * gamma_t;
-    let cap = law.mu * fn_mag.max(0.0);
-    let ft2 = ft.norm_squared();
-    if ft2 > cap * cap {
-        ft *= if ft2 > 0.0 { cap / ft2.sqrt() } else { 0.0 };
-        h = -(ft + vt * gamma_t) * law.inv_kt;
+    h = h + vt.scale(T::splat(dt));
+    let gt = gamma_t;
+    let mut ft = -(h.scale(T::splat(law.kt)) + vt.scale(gt));
+    let cap = T::splat(law.mu) * fn_mag.positive_part();
+    let ft2 = ft.norm2();
+    let slide = ft2.gt(cap * cap);
+    if T::any(slide) {
+        let safe = T::select(slide, ft2, T::splat(1.0));
+        let scaled = ft.scale(cap / safe.sqrt());
+        ft = V3::select(slide, &scaled, &ft);
+        let reset = -(ft + vt.scale(gt)).scale(T::splat(law.inv_kt));
+        h = V3::select(slide, &reset, &h);
     }
     *hist = h;
     ft

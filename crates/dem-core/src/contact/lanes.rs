@@ -1,0 +1,206 @@
+//! Numbers the contact law is written over: a plain `f64` (walls, diagnostics) or four contacts
+//! at once in SIMD lanes (`wide::f64x4`, the pair kernel). Only IEEE-exact operations are used
+//! (+, −, ×, ÷, √, compare, select — no fused multiply–add), so a lane computes bit for bit what
+//! the scalar code computes, on any CPU.
+
+use std::ops::{Add, Div, Mul, Neg, Sub};
+use wide::{f64x4, f64x8};
+
+/// A scalar or a SIMD vector of f64.
+pub trait Real:
+    Copy
+    + Add<Output = Self>
+    + Sub<Output = Self>
+    + Mul<Output = Self>
+    + Div<Output = Self>
+    + Neg<Output = Self>
+{
+    /// Per-lane boolean.
+    type Mask: Copy;
+    /// All lanes equal to `x`.
+    fn splat(x: f64) -> Self;
+    /// Square root.
+    fn sqrt(self) -> Self;
+    /// Lanes where `self > other`.
+    fn gt(self, other: Self) -> Self::Mask;
+    /// `if m { a } else { b }` per lane.
+    fn select(m: Self::Mask, a: Self, b: Self) -> Self;
+    /// Whether any lane is set.
+    fn any(m: Self::Mask) -> bool;
+    /// max(self, 0), with 0 for NaN (as `f64::max`).
+    #[inline(always)]
+    fn positive_part(self) -> Self {
+        Self::select(self.gt(Self::splat(0.0)), self, Self::splat(0.0))
+    }
+}
+
+impl Real for f64 {
+    type Mask = bool;
+    #[inline(always)]
+    fn splat(x: f64) -> Self {
+        x
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        f64::sqrt(self)
+    }
+    #[inline(always)]
+    fn gt(self, other: Self) -> bool {
+        self > other
+    }
+    #[inline(always)]
+    fn select(m: bool, a: Self, b: Self) -> Self {
+        if m {
+            a
+        } else {
+            b
+        }
+    }
+    #[inline(always)]
+    fn any(m: bool) -> bool {
+        m
+    }
+}
+
+impl Real for f64x4 {
+    type Mask = f64x4;
+    #[inline(always)]
+    fn splat(x: f64) -> Self {
+        f64x4::splat(x)
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        f64x4::sqrt(self)
+    }
+    #[inline(always)]
+    fn gt(self, other: Self) -> f64x4 {
+        self.simd_gt(other)
+    }
+    #[inline(always)]
+    fn select(m: f64x4, a: Self, b: Self) -> Self {
+        m.select(a, b)
+    }
+    #[inline(always)]
+    fn any(m: f64x4) -> bool {
+        m.any()
+    }
+}
+
+impl Real for f64x8 {
+    type Mask = f64x8;
+    #[inline(always)]
+    fn splat(x: f64) -> Self {
+        f64x8::splat(x)
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        f64x8::sqrt(self)
+    }
+    #[inline(always)]
+    fn gt(self, other: Self) -> f64x8 {
+        self.simd_gt(other)
+    }
+    #[inline(always)]
+    fn select(m: f64x8, a: Self, b: Self) -> Self {
+        m.select(a, b)
+    }
+    #[inline(always)]
+    fn any(m: f64x8) -> bool {
+        m.any()
+    }
+}
+
+/// A 3-vector over [`Real`] lanes (structure of arrays across lanes).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct V3<T> {
+    /// x component.
+    pub x: T,
+    /// y component.
+    pub y: T,
+    /// z component.
+    pub z: T,
+}
+
+impl<T: Real> V3<T> {
+    /// (x, y, z).
+    #[inline(always)]
+    pub fn new(x: T, y: T, z: T) -> Self {
+        V3 { x, y, z }
+    }
+    /// The zero vector.
+    #[inline(always)]
+    pub fn zero() -> Self {
+        V3::new(T::splat(0.0), T::splat(0.0), T::splat(0.0))
+    }
+    /// Dot product.
+    #[inline(always)]
+    pub fn dot(&self, o: &Self) -> T {
+        self.x * o.x + self.y * o.y + self.z * o.z
+    }
+    /// Squared length.
+    #[inline(always)]
+    pub fn norm2(&self) -> T {
+        self.dot(self)
+    }
+    /// Cross product.
+    #[inline(always)]
+    pub fn cross(&self, o: &Self) -> Self {
+        V3::new(
+            self.y * o.z - self.z * o.y,
+            self.z * o.x - self.x * o.z,
+            self.x * o.y - self.y * o.x,
+        )
+    }
+    /// Every component times `s`.
+    #[inline(always)]
+    pub fn scale(&self, s: T) -> Self {
+        V3::new(self.x * s, self.y * s, self.z * s)
+    }
+    /// Per-lane select of whole vectors.
+    #[inline(always)]
+    pub fn select(m: T::Mask, a: &Self, b: &Self) -> Self {
+        V3::new(
+            T::select(m, a.x, b.x),
+            T::select(m, a.y, b.y),
+            T::select(m, a.z, b.z),
+        )
+    }
+}
+
+impl<T: Real> Add for V3<T> {
+    type Output = Self;
+    #[inline(always)]
+    fn add(self, o: Self) -> Self {
+        V3::new(self.x + o.x, self.y + o.y, self.z + o.z)
+    }
+}
+
+impl<T: Real> Sub for V3<T> {
+    type Output = Self;
+    #[inline(always)]
+    fn sub(self, o: Self) -> Self {
+        V3::new(self.x - o.x, self.y - o.y, self.z - o.z)
+    }
+}
+
+impl<T: Real> Neg for V3<T> {
+    type Output = Self;
+    #[inline(always)]
+    fn neg(self) -> Self {
+        V3::new(-self.x, -self.y, -self.z)
+    }
+}
+
+impl From<crate::particles::Vec3> for V3<f64> {
+    #[inline(always)]
+    fn from(v: crate::particles::Vec3) -> Self {
+        V3::new(v.x, v.y, v.z)
+    }
+}
+
+impl From<V3<f64>> for crate::particles::Vec3 {
+    #[inline(always)]
+    fn from(v: V3<f64>) -> Self {
+        crate::particles::Vec3::new(v.x, v.y, v.z)
+    }
+}
