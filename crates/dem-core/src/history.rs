@@ -30,6 +30,24 @@ impl SavedHistory {
     pub fn len(&self) -> usize {
         self.keys.len()
     }
+
+    /// Pair histories as (smaller id, larger id, ξ oriented from the smaller id).
+    pub fn to_pairs(&self) -> Vec<(u32, u32, [f64; 3])> {
+        self.keys
+            .iter()
+            .zip(&self.hist)
+            .map(|(&k, h)| ((k >> 32) as u32, k as u32, [h.x, h.y, h.z]))
+            .collect()
+    }
+
+    /// The inverse of [`SavedHistory::to_pairs`].
+    pub fn from_pairs(pairs: impl Iterator<Item = (u32, u32, [f64; 3])>) -> Self {
+        Self::from_unsorted(
+            pairs
+                .map(|(a, b, h)| (((a as u64) << 32) | b as u64, Vec3::from(h)))
+                .collect(),
+        )
+    }
 }
 
 #[inline]

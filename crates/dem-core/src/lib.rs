@@ -22,6 +22,7 @@ pub mod material;
 pub mod neighbor;
 pub mod particles;
 pub mod simulation;
+pub mod state;
 pub mod walls;
 
 pub use error::{DemError, Result};
@@ -31,4 +32,5 @@ pub use particles::{Particles, Vec3};
 pub use simulation::{
     BroadPhaseStats, ContactRecord, Energy, ParticleInit, SceneConfig, Simulation,
 };
+pub use state::EngineState;
 pub use walls::Wall;

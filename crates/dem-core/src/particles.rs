@@ -63,6 +63,36 @@ impl Particles {
         self.index_of.len() as u32
     }
 
+    /// Appends one sphere with a given id (restoring a state); ids below `next_id` that are not
+    /// present stay unmapped.
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn push_with_id(
+        &mut self,
+        id: u32,
+        pos: Vec3,
+        vel: Vec3,
+        omega: Vec3,
+        radius: f64,
+        mass: f64,
+        orient: bool,
+    ) {
+        if self.index_of.len() <= id as usize {
+            self.index_of.resize(id as usize + 1, u32::MAX);
+        }
+        let k = self.len();
+        self.push(pos, vel, omega, radius, mass, orient);
+        self.index_of.pop();
+        self.id[k] = id;
+        self.index_of[id as usize] = k as u32;
+    }
+
+    /// Reserves ids up to `next_id` (exclusive).
+    pub(crate) fn reserve_ids(&mut self, next_id: u32) {
+        if self.index_of.len() < next_id as usize {
+            self.index_of.resize(next_id as usize, u32::MAX);
+        }
+    }
+
     /// Appends one sphere and returns its id. Inputs are validated by the caller.
     pub(crate) fn push(
         &mut self,

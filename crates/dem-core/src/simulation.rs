@@ -161,6 +161,9 @@ pub struct Simulation {
     pool: Option<rayon::ThreadPool>,
     scratch: Scratch,
     stats: BroadPhaseStats,
+    /// History to restore at the next rebuild instead of the current lists' (set by
+    /// [`Simulation::from_state`]).
+    pending_history: Option<(history::SavedHistory, Vec<history::SavedHistory>)>,
 }
 
 impl Simulation {
@@ -211,7 +214,123 @@ impl Simulation {
             pool,
             scratch: Scratch::default(),
             stats: BroadPhaseStats::default(),
+            pending_history: None,
         })
+    }
+
+    /// The dynamic state, for a checkpoint. The neighbour lists are rebuilt (with a spatial sort)
+    /// first, so that a simulation restored by [`Simulation::from_state`] continues bit for bit
+    /// like this one does after the call.
+    pub fn state(&mut self) -> crate::state::EngineState {
+        self.rebuild(true);
+        let p = &self.particles;
+        let a3 = |v: &Vec<Vec3>| v.iter().map(|x| [x.x, x.y, x.z]).collect::<Vec<_>>();
+        let pairs = if self.friction {
+            history::save_pairs(&self.list, &self.pair_hist, &p.id).to_pairs()
+        } else {
+            Vec::new()
+        };
+        let mut walls = Vec::new();
+        if self.friction {
+            for (w, wl) in self.wall_lists.iter().enumerate() {
+                for (&pi, h) in wl.particle.iter().zip(&wl.hist) {
+                    if *h != Vec3::zeros() {
+                        walls.push((w as u32, p.id[pi as usize], [h.x, h.y, h.z]));
+                    }
+                }
+            }
+        }
+        crate::state::EngineState {
+            steps: self.steps,
+            last_sort_step: self.last_sort_step,
+            rebuilds: self.stats.rebuilds,
+            sorts: self.stats.sorts,
+            next_id: p.next_id(),
+            id: p.id.clone(),
+            pos: a3(&p.pos),
+            vel: a3(&p.vel),
+            omega: a3(&p.omega),
+            force: a3(&p.force),
+            torque: a3(&p.torque),
+            radius: p.radius.clone(),
+            orientation: p.orientation.iter().map(|q| [q.w, q.i, q.j, q.k]).collect(),
+            pair_history: pairs,
+            wall_history: walls,
+        }
+    }
+
+    /// Restores a simulation of scene `cfg` from a state taken by [`Simulation::state`].
+    pub fn from_state(
+        cfg: SceneConfig,
+        threads: usize,
+        state: &crate::state::EngineState,
+    ) -> Result<Self> {
+        let mut sim = Simulation::new(cfg, threads)?;
+        let orient = sim.cfg.track_orientation;
+        if orient && state.orientation.len() != state.id.len() {
+            return Err(DemError::invalid(
+                "checkpoint.orientation",
+                state.orientation.len(),
+                "one orientation per particle when the scene tracks orientations",
+            ));
+        }
+        let v = |a: &[f64; 3]| Vec3::new(a[0], a[1], a[2]);
+        let mut min_mass = f64::INFINITY;
+        for k in 0..state.id.len() {
+            let r = state.radius[k];
+            crate::error::check_positive(&format!("checkpoint.radius[{k}]"), r)?;
+            let mass = sim.cfg.material.sphere_mass(r);
+            min_mass = min_mass.min(mass);
+            sim.particles.push_with_id(
+                state.id[k],
+                v(&state.pos[k]),
+                v(&state.vel[k]),
+                v(&state.omega[k]),
+                r,
+                mass,
+                orient,
+            );
+            sim.particles.force[k] = v(&state.force[k]);
+            sim.particles.torque[k] = v(&state.torque[k]);
+            if orient {
+                let q = state.orientation[k];
+                // Stored unit quaternions are taken as they are (renormalising would change bits).
+                sim.particles.orientation[k] = UnitQuaternion::new_unchecked(
+                    nalgebra::Quaternion::new(q[0], q[1], q[2], q[3]),
+                );
+            }
+        }
+        sim.particles.reserve_ids(state.next_id);
+        sim.min_mass = min_mass;
+        sim.time_step_verdict()?;
+        sim.steps = state.steps;
+        sim.last_sort_step = state.last_sort_step;
+        sim.stats = BroadPhaseStats {
+            rebuilds: state.rebuilds,
+            sorts: state.sorts,
+            pairs: 0,
+        };
+        let nw = sim.cfg.walls.len();
+        let walls = (0..nw)
+            .map(|w| {
+                history::SavedHistory::from_pairs(
+                    state
+                        .wall_history
+                        .iter()
+                        .filter(|h| h.0 as usize == w)
+                        .map(|h| (0, h.1, h.2)),
+                )
+            })
+            .collect();
+        sim.pending_history = Some((
+            history::SavedHistory::from_pairs(state.pair_history.iter().copied()),
+            walls,
+        ));
+        sim.rebuild(false);
+        // The counters describe the run that was checkpointed, not this restore's rebuild.
+        sim.stats.rebuilds = state.rebuilds;
+        sim.forces_valid = true;
+        Ok(sim)
     }
 
     /// The scene.
@@ -539,22 +658,28 @@ impl Simulation {
         let friction = self.friction;
         let r_max = self.particles.max_radius();
         let skin = self.cfg.skin_fraction * 2.0 * r_max;
-        let saved_pairs = if friction && !self.pair_hist.is_empty() {
-            history::save_pairs(&self.list, &self.pair_hist, &self.particles.id)
-        } else {
-            Default::default()
-        };
-        let saved_walls: Vec<_> = self
-            .wall_lists
-            .iter()
-            .map(|wl| {
-                if friction {
-                    history::save_wall(&wl.particle, &wl.hist, &self.particles.id)
+        let (saved_pairs, saved_walls) = match self.pending_history.take() {
+            Some(saved) => saved,
+            None => {
+                let pairs = if friction && !self.pair_hist.is_empty() {
+                    history::save_pairs(&self.list, &self.pair_hist, &self.particles.id)
                 } else {
                     Default::default()
-                }
-            })
-            .collect();
+                };
+                let walls: Vec<_> = self
+                    .wall_lists
+                    .iter()
+                    .map(|wl| {
+                        if friction {
+                            history::save_wall(&wl.particle, &wl.hist, &self.particles.id)
+                        } else {
+                            Default::default()
+                        }
+                    })
+                    .collect();
+                (pairs, walls)
+            }
+        };
         let cell = (2.0 * r_max + skin).max(f64::MIN_POSITIVE);
         let mut grid = CellGrid::build(&self.particles.pos, cell);
         if sort {

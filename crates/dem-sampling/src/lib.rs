@@ -1,7 +1,7 @@
 //! # dem-sampling — outlet measurements for silo discharge
 //!
 //! The measurements of SPEC §2 step 4, reproducing Maza et al. 2013 ("Velocity and density scaling
-//! at the outlet of a silo…", /work/shared/reference/maza2013-silo-outlet-scaling.md). The crate
+//! at the outlet of a silo…", AIP Conf. Proc. 1542, 674, 2013). The crate
 //! is pure: it works on plain slices (`[f64; 3]` positions, velocities and accelerations, `f64`
 //! radii, masses and times) and does not depend on the engine. SI units throughout (m, s, kg);
 //! every fallible function returns [`Result`] with a [`SamplingError`] naming the field, the value

@@ -1,0 +1,1 @@
+//! Atomic file writing (placeholder).
