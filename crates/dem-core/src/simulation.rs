@@ -218,14 +218,12 @@ impl Simulation {
         })
     }
 
-    /// The dynamic state, for a checkpoint. The neighbour lists are rebuilt (with a spatial sort)
-    /// first, so that a simulation restored by [`Simulation::from_state`] continues bit for bit
-    /// like this one does after the call.
-    pub fn state(&mut self) -> crate::state::EngineState {
-        self.rebuild(true);
+    /// The dynamic state, for a checkpoint: a simulation restored by [`Simulation::from_state`]
+    /// continues bit for bit like this one, and taking it changes nothing.
+    pub fn state(&self) -> crate::state::EngineState {
         let p = &self.particles;
         let a3 = |v: &Vec<Vec3>| v.iter().map(|x| [x.x, x.y, x.z]).collect::<Vec<_>>();
-        let pairs = if self.friction {
+        let pairs = if self.friction && !self.pair_hist.is_empty() {
             history::save_pairs(&self.list, &self.pair_hist, &p.id).to_pairs()
         } else {
             Vec::new()
@@ -256,6 +254,13 @@ impl Simulation {
             orientation: p.orientation.iter().map(|q| [q.w, q.i, q.j, q.k]).collect(),
             pair_history: pairs,
             wall_history: walls,
+            ref_pos: if self.stats.rebuilds > 0 {
+                a3(&self.ref_pos)
+            } else {
+                Vec::new()
+            },
+            list_valid: self.list_valid,
+            forces_valid: self.forces_valid,
         }
     }
 
@@ -326,10 +331,17 @@ impl Simulation {
             history::SavedHistory::from_pairs(state.pair_history.iter().copied()),
             walls,
         ));
-        sim.rebuild(false);
-        // The counters describe the run that was checkpointed, not this restore's rebuild.
-        sim.stats.rebuilds = state.rebuilds;
-        sim.forces_valid = true;
+        if !state.ref_pos.is_empty() {
+            // Rebuild the original's lists: from the positions it was built at, in the same order.
+            let mut at_build: Vec<Vec3> = state.ref_pos.iter().map(v).collect();
+            std::mem::swap(&mut sim.particles.pos, &mut at_build);
+            sim.rebuild(false);
+            std::mem::swap(&mut sim.particles.pos, &mut at_build);
+            // The counters describe the run that was checkpointed, not this restore's rebuild.
+            sim.stats.rebuilds = state.rebuilds;
+            sim.list_valid = state.list_valid;
+        }
+        sim.forces_valid = state.forces_valid;
         Ok(sim)
     }
 
@@ -482,6 +494,43 @@ impl Simulation {
                 }
             }
         }
+        self.list_valid = false;
+        Ok(())
+    }
+
+    /// Replaces the contact material (e.g. the discharge material after a damped fill). Friction
+    /// must stay on (or off), since that decides what the scene stores, and the density must stay
+    /// the same; the time step is checked against the new contact times. Pair history is kept.
+    pub fn set_material(&mut self, material: Material) -> Result<()> {
+        material.validate()?;
+        if material.has_friction() != self.friction {
+            return Err(DemError::invalid(
+                "material.friction",
+                material.friction,
+                if self.friction {
+                    "> 0 (the scene was built with friction)"
+                } else {
+                    "0 (the scene was built frictionless)"
+                },
+            ));
+        }
+        if material.density != self.cfg.material.density {
+            return Err(DemError::invalid(
+                "material.density",
+                material.density,
+                format!(
+                    "{} (particle masses are fixed when particles are added)",
+                    self.cfg.material.density
+                ),
+            ));
+        }
+        let old = self.cfg.material;
+        self.cfg.material = material;
+        if let Err(e) = self.time_step_verdict() {
+            self.cfg.material = old;
+            return Err(e);
+        }
+        self.law = ContactLaw::from_material(&material);
         self.list_valid = false;
         Ok(())
     }

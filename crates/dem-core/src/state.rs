@@ -1,6 +1,7 @@
 //! The complete dynamic state of a simulation, for checkpoints: enough to continue a run bit for
-//! bit. It is taken right after a neighbour-list rebuild (see `Simulation::state`), so that the
-//! resumed run rebuilds exactly the same lists from the same storage order.
+//! bit. Besides the particles it holds the positions at the last neighbour-list build, so that the
+//! restored simulation rebuilds exactly the lists the original was using (same storage order, same
+//! positions), and taking a state does not perturb the run it is taken from.
 //!
 //! Binary layout (little endian): magic `SILOFLOW-STATE`, format version (u32), then the fields in
 //! declaration order; vectors are a u64 length followed by their elements.
@@ -9,7 +10,7 @@ use crate::error::{DemError, Result};
 use crate::simulation::BroadPhaseStats;
 
 const MAGIC: &[u8; 14] = b"SILOFLOW-STATE";
-const VERSION: u32 = 1;
+const VERSION: u32 = 2;
 
 /// Everything that evolves during a run (SI units as in [`crate::Particles`]).
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -44,6 +45,12 @@ pub struct EngineState {
     pub pair_history: Vec<(u32, u32, [f64; 3])>,
     /// Non-zero wall histories: (wall index, particle id, ξ), m.
     pub wall_history: Vec<(u32, u32, [f64; 3])>,
+    /// Positions at the last neighbour-list build (empty if none was built), m.
+    pub ref_pos: Vec<[f64; 3]>,
+    /// Whether that list is still valid (false: the next step rebuilds).
+    pub list_valid: bool,
+    /// Whether `force`/`torque` hold the forces of the current state.
+    pub forces_valid: bool,
 }
 
 impl EngineState {
@@ -68,7 +75,16 @@ impl EngineState {
         w.u32(self.next_id);
         w.len(self.id.len());
         self.id.iter().for_each(|&v| w.u32(v));
-        for a in [&self.pos, &self.vel, &self.omega, &self.force, &self.torque] {
+        w.u32(self.list_valid as u32);
+        w.u32(self.forces_valid as u32);
+        for a in [
+            &self.pos,
+            &self.vel,
+            &self.omega,
+            &self.force,
+            &self.torque,
+            &self.ref_pos,
+        ] {
             w.len(a.len());
             a.iter().for_each(|v| v.iter().for_each(|&c| w.f64(c)));
         }
@@ -119,6 +135,8 @@ impl EngineState {
         };
         let n = r.len()?;
         s.id = (0..n).map(|_| r.u32()).collect::<Result<_>>()?;
+        s.list_valid = r.u32()? != 0;
+        s.forces_valid = r.u32()? != 0;
         let vec3 = |r: &mut Reader| -> Result<Vec<[f64; 3]>> {
             let n = r.len()?;
             (0..n).map(|_| Ok([r.f64()?, r.f64()?, r.f64()?])).collect()
@@ -128,6 +146,7 @@ impl EngineState {
         s.omega = vec3(&mut r)?;
         s.force = vec3(&mut r)?;
         s.torque = vec3(&mut r)?;
+        s.ref_pos = vec3(&mut r)?;
         let n = r.len()?;
         s.radius = (0..n).map(|_| r.f64()).collect::<Result<_>>()?;
         let n = r.len()?;
@@ -157,6 +176,7 @@ impl EngineState {
         .iter()
         .any(|&l| l != n)
             || !(s.orientation.is_empty() || s.orientation.len() == n)
+            || !(s.ref_pos.is_empty() || s.ref_pos.len() == n)
         {
             return Err(bad("arrays of different lengths"));
         }

@@ -4,4 +4,7 @@
 //! outlet sampling), Arrow tables and Parquet/JSON files.
 
 pub mod files;
+pub mod rng;
+pub mod run;
+pub mod scene;
 pub mod tables;

@@ -1,0 +1,558 @@
+//! Scene files: the whole silo study in one TOML document (SI units throughout).
+//!
+//! Every table rejects unknown keys, every value is validated with a message that names the
+//! field, the value and the allowed range (the same wording as the engine's errors), and the
+//! derived quantities that decide whether a run is sane (masses, damping, contact times, steps per
+//! contact, cost) are computed here for `siloflow check`.
+
+use dem_core::material::{check_time_step, reduced_mass};
+use dem_core::{Material, Vec3, Wall};
+use serde::{Deserialize, Serialize};
+use std::f64::consts::PI;
+use std::path::Path;
+
+/// A scene-file error: one line naming the field, the value and the allowed range.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SceneError(pub String);
+
+impl std::fmt::Display for SceneError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for SceneError {}
+
+impl From<dem_core::DemError> for SceneError {
+    fn from(e: dem_core::DemError) -> Self {
+        SceneError(e.to_string())
+    }
+}
+
+fn invalid(field: &str, value: impl std::fmt::Display, allowed: &str) -> SceneError {
+    SceneError(format!("invalid {field} = {value}: allowed {allowed}"))
+}
+
+fn positive(field: &str, v: f64) -> Result<(), SceneError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(invalid(field, v, "a finite number > 0"))
+    }
+}
+
+fn non_negative(field: &str, v: f64) -> Result<(), SceneError> {
+    if v.is_finite() && v >= 0.0 {
+        Ok(())
+    } else {
+        Err(invalid(field, v, "a finite number >= 0"))
+    }
+}
+
+/// The spheres.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ParticlesSection {
+    /// Number of spheres N (kept constant by re-insertion).
+    pub count: usize,
+    /// Sphere radius r_p, m.
+    pub radius: f64,
+}
+
+/// Contact material (particles and walls alike).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MaterialSection {
+    /// Density, kg/m³.
+    pub density: f64,
+    /// Normal stiffness k_n, N/m.
+    pub kn: f64,
+    /// k_t/k_n (paper: 2/7).
+    #[serde(default = "default_kt_ratio")]
+    pub kt_over_kn: f64,
+    /// Normal restitution e ∈ [0, 1].
+    pub restitution: f64,
+    /// Friction coefficient μ.
+    pub friction: f64,
+    /// γ_t/γ_n (paper: 1/3).
+    #[serde(default = "default_gamma_ratio")]
+    pub gamma_t_over_gamma_n: f64,
+    /// Clip the attractive normal force.
+    #[serde(default)]
+    pub clip_attraction: bool,
+}
+
+fn default_kt_ratio() -> f64 {
+    2.0 / 7.0
+}
+fn default_gamma_ratio() -> f64 {
+    1.0 / 3.0
+}
+
+impl MaterialSection {
+    /// The engine material.
+    pub fn material(&self) -> Material {
+        Material {
+            density: self.density,
+            kn: self.kn,
+            kt_over_kn: self.kt_over_kn,
+            restitution: self.restitution,
+            friction: self.friction,
+            gamma_t_over_gamma_n: self.gamma_t_over_gamma_n,
+            clip_attraction: self.clip_attraction,
+        }
+    }
+}
+
+/// The container: a vertical cylinder about the z axis with a flat bottom plate at z = 0.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ContainerSection {
+    /// Cylinder radius R_c, m.
+    pub radius: f64,
+}
+
+/// The outlet: a circular hole in the bottom plate, centred on the axis.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OutletSection {
+    /// Hole radius R, m.
+    pub radius: f64,
+}
+
+/// Filling: a random granular gas poured with the outlet closed and left to settle.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FillSection {
+    /// Solid fraction of the initial gas (spheres placed at random without overlap).
+    #[serde(default = "default_gas_fraction")]
+    pub gas_fraction: f64,
+    /// Settling ends when the kinetic energy per particle falls below this, J.
+    pub ke_threshold: f64,
+    /// Longest settling time, s (the run stops with an error if the column has not settled).
+    pub max_time: f64,
+    /// Restitution used while filling (more damping settles faster); default: the material's.
+    #[serde(default)]
+    pub restitution: Option<f64>,
+}
+
+fn default_gas_fraction() -> f64 {
+    0.3
+}
+
+/// Discharge: the outlet is opened and fallen spheres are re-inserted at the top.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DischargeSection {
+    /// A sphere whose centre falls this far below the plate is re-inserted, m.
+    pub reinsert_below: f64,
+    /// Flow time discarded before sampling starts, s.
+    pub transient: f64,
+    /// Sampled flow time after the transient, s.
+    pub duration: f64,
+    /// Attempts to find a free position for one re-inserted sphere before giving up.
+    #[serde(default = "default_retries")]
+    pub max_insert_attempts: u32,
+}
+
+fn default_retries() -> u32 {
+    10_000
+}
+
+/// Outlet sampling (SPEC.md §2 step 4).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SamplingSection {
+    /// Height of the volume-fraction prism above the outlet plane, m (paper: 2 r_p).
+    pub prism_height: f64,
+    /// Lower face of the prism, m (default 0: the prism spans z ∈ [0, h]).
+    #[serde(default)]
+    pub prism_bottom: f64,
+    /// Column width Δx = Δy of the prism grid, m (paper: r_p/26).
+    pub column_width: f64,
+    /// Interval between packing snapshots, s (paper: 0.1).
+    pub snapshot_interval: f64,
+    /// Number of radial bins over [0, R].
+    pub radial_bins: usize,
+    /// Interval of the flow-rate time series, s.
+    pub flow_interval: f64,
+}
+
+/// What is written.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OutputSection {
+    /// Interval between particle snapshots written to `particles.parquet`, s (0 = none).
+    #[serde(default)]
+    pub particle_snapshot_interval: f64,
+    /// Interval between checkpoints, s (0 = none).
+    #[serde(default = "default_checkpoint")]
+    pub checkpoint_interval: f64,
+}
+
+fn default_checkpoint() -> f64 {
+    1.0
+}
+
+/// Time stepping and parallelism.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunSection {
+    /// Time step Δt, s.
+    pub dt: f64,
+    /// Seed of the random placement and re-insertion.
+    pub seed: u64,
+    /// Worker threads.
+    #[serde(default = "default_threads")]
+    pub threads: usize,
+    /// Verlet skin as a fraction of the particle diameter.
+    #[serde(default = "default_skin")]
+    pub skin_fraction: f64,
+}
+
+fn default_threads() -> usize {
+    1
+}
+fn default_skin() -> f64 {
+    0.2
+}
+
+/// A whole scene file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scene {
+    /// Free-text description (e.g. how the scene departs from the paper).
+    #[serde(default)]
+    pub description: String,
+    /// Gravitational acceleration, m/s² (default (0, 0, −10)).
+    #[serde(default = "default_gravity")]
+    pub gravity: [f64; 3],
+    /// Spheres.
+    pub particles: ParticlesSection,
+    /// Material.
+    pub material: MaterialSection,
+    /// Container.
+    pub container: ContainerSection,
+    /// Outlet.
+    pub outlet: OutletSection,
+    /// Filling.
+    pub fill: FillSection,
+    /// Discharge.
+    pub discharge: DischargeSection,
+    /// Sampling.
+    pub sampling: SamplingSection,
+    /// Output.
+    #[serde(default = "default_output")]
+    pub output: OutputSection,
+    /// Time stepping.
+    pub run: RunSection,
+}
+
+fn default_gravity() -> [f64; 3] {
+    [0.0, 0.0, -10.0]
+}
+fn default_output() -> OutputSection {
+    OutputSection {
+        particle_snapshot_interval: 0.0,
+        checkpoint_interval: default_checkpoint(),
+    }
+}
+
+/// Quantities derived from a scene, printed by `siloflow check`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Derived {
+    /// Particle mass, kg.
+    pub mass: f64,
+    /// Particle–particle damping γ_n, kg/s.
+    pub gamma_n_pp: f64,
+    /// Particle–wall damping γ_n, kg/s.
+    pub gamma_n_pw: f64,
+    /// Particle–particle contact time, s (None when overdamped).
+    pub t_c_pp: Option<f64>,
+    /// Particle–wall contact time, s.
+    pub t_c_pw: Option<f64>,
+    /// Fewest steps per contact.
+    pub steps_per_contact: f64,
+    /// Largest accepted Δt, s.
+    pub dt_max: f64,
+    /// Warning from the time-step check, if any.
+    pub warning: Option<String>,
+    /// Height of a settled column at φ = 0.6, m.
+    pub column_height: f64,
+    /// Simulated time of fill (upper bound) + discharge, s.
+    pub simulated_time: f64,
+    /// Particle-steps of the run (fill at its upper bound), millions.
+    pub particle_steps: f64,
+    /// Beverloo estimate of the flow rate (C = 0.58, k = 1.5), kg/s.
+    pub beverloo_w: f64,
+}
+
+impl Scene {
+    /// Reads and validates a scene file.
+    pub fn from_file(path: &Path) -> Result<Scene, SceneError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| SceneError(format!("cannot read scene {}: {e}", path.display())))?;
+        Scene::from_toml(&text).map_err(|e| SceneError(format!("{}: {}", path.display(), e.0)))
+    }
+
+    /// Parses and validates TOML text.
+    pub fn from_toml(text: &str) -> Result<Scene, SceneError> {
+        let scene: Scene = toml::from_str(text)
+            .map_err(|e| SceneError(e.to_string().trim().replace('\n', " ")))?;
+        scene.validate()?;
+        Ok(scene)
+    }
+
+    /// The scene as TOML.
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("a scene always serialises")
+    }
+
+    /// Checks every value; the error names the field, the value and the allowed range.
+    pub fn validate(&self) -> Result<(), SceneError> {
+        for (k, g) in self.gravity.iter().enumerate() {
+            if !g.is_finite() {
+                return Err(invalid(&format!("gravity[{k}]"), g, "a finite number"));
+            }
+        }
+        let p = &self.particles;
+        if p.count == 0 || p.count > u32::MAX as usize / 2 {
+            return Err(invalid(
+                "particles.count",
+                p.count,
+                "1 <= count <= 2147483647",
+            ));
+        }
+        positive("particles.radius", p.radius)?;
+        self.material.material().validate()?;
+        positive("container.radius", self.container.radius)?;
+        if self.container.radius <= p.radius {
+            return Err(invalid(
+                "container.radius",
+                self.container.radius,
+                &format!("> particles.radius = {}", p.radius),
+            ));
+        }
+        non_negative("outlet.radius", self.outlet.radius)?;
+        if self.outlet.radius > self.container.radius {
+            return Err(invalid(
+                "outlet.radius",
+                self.outlet.radius,
+                &format!("<= container.radius = {}", self.container.radius),
+            ));
+        }
+        let f = &self.fill;
+        if !(f.gas_fraction.is_finite() && f.gas_fraction > 0.0 && f.gas_fraction <= 0.4) {
+            return Err(invalid(
+                "fill.gas_fraction",
+                f.gas_fraction,
+                "0 < gas_fraction <= 0.4 (random placement)",
+            ));
+        }
+        positive("fill.ke_threshold", f.ke_threshold)?;
+        positive("fill.max_time", f.max_time)?;
+        if let Some(e) = f.restitution {
+            if !(0.0..=1.0).contains(&e) {
+                return Err(invalid("fill.restitution", e, "0 <= e <= 1"));
+            }
+        }
+        let d = &self.discharge;
+        positive("discharge.reinsert_below", d.reinsert_below)?;
+        non_negative("discharge.transient", d.transient)?;
+        positive("discharge.duration", d.duration)?;
+        if d.max_insert_attempts == 0 {
+            return Err(invalid("discharge.max_insert_attempts", 0, ">= 1"));
+        }
+        let s = &self.sampling;
+        positive("sampling.prism_height", s.prism_height)?;
+        if !s.prism_bottom.is_finite() {
+            return Err(invalid(
+                "sampling.prism_bottom",
+                s.prism_bottom,
+                "a finite number",
+            ));
+        }
+        positive("sampling.column_width", s.column_width)?;
+        if self.outlet.radius > 0.0 && self.outlet.radius / s.column_width > 4096.0 {
+            return Err(invalid(
+                "sampling.column_width",
+                s.column_width,
+                "at least outlet.radius / 4096",
+            ));
+        }
+        positive("sampling.snapshot_interval", s.snapshot_interval)?;
+        if s.radial_bins == 0 || s.radial_bins > 10_000 {
+            return Err(invalid(
+                "sampling.radial_bins",
+                s.radial_bins,
+                "1 <= radial_bins <= 10000",
+            ));
+        }
+        positive("sampling.flow_interval", s.flow_interval)?;
+        non_negative(
+            "output.particle_snapshot_interval",
+            self.output.particle_snapshot_interval,
+        )?;
+        non_negative(
+            "output.checkpoint_interval",
+            self.output.checkpoint_interval,
+        )?;
+        positive("run.dt", self.run.dt)?;
+        if self.run.threads == 0 || self.run.threads > 1024 {
+            return Err(invalid(
+                "run.threads",
+                self.run.threads,
+                "1 <= threads <= 1024",
+            ));
+        }
+        if !(self.run.skin_fraction.is_finite()
+            && self.run.skin_fraction > 0.0
+            && self.run.skin_fraction <= 2.0)
+        {
+            return Err(invalid(
+                "run.skin_fraction",
+                self.run.skin_fraction,
+                "0 < skin_fraction <= 2",
+            ));
+        }
+        // Refuse an unresolved contact before anything runs.
+        self.derived()?;
+        Ok(())
+    }
+
+    /// Gravity vector, m/s².
+    pub fn gravity(&self) -> Vec3 {
+        Vec3::new(self.gravity[0], self.gravity[1], self.gravity[2])
+    }
+
+    /// The container walls with the outlet closed (fill) or open (discharge).
+    pub fn walls(&self, open: bool) -> Vec<Wall> {
+        vec![
+            Wall::OrificePlate {
+                z: 0.0,
+                center_x: 0.0,
+                center_y: 0.0,
+                hole_radius: if open { self.outlet.radius } else { 0.0 },
+            },
+            Wall::Cylinder {
+                center_x: 0.0,
+                center_y: 0.0,
+                radius: self.container.radius,
+            },
+        ]
+    }
+
+    /// Derived quantities and the time-step verdict (an error when Δt does not resolve a contact).
+    pub fn derived(&self) -> Result<Derived, SceneError> {
+        let mat = self.material.material();
+        let r = self.particles.radius;
+        let m = mat.sphere_mass(r);
+        let pp = mat.contact_times(reduced_mass(m, m));
+        let pw = mat.contact_times(reduced_mass(m, f64::INFINITY));
+        let verdict = check_time_step(
+            self.run.dt,
+            &[("particle-particle", pp), ("particle-wall", pw)],
+        )
+        .map_err(|e| SceneError(format!("run.dt: {e}")))?;
+        let n = self.particles.count as f64;
+        let vp = 4.0 / 3.0 * PI * r.powi(3);
+        let column_height = n * vp / (0.6 * PI * self.container.radius.powi(2));
+        let simulated_time =
+            self.fill.max_time + self.discharge.transient + self.discharge.duration;
+        let g = self.gravity().norm();
+        let d = 2.0 * r;
+        let big_d = 2.0 * self.outlet.radius;
+        let beverloo_w = if big_d > 1.5 * d {
+            0.58 * mat.density * 0.6 * g.sqrt() * (big_d - 1.5 * d).powf(2.5)
+        } else {
+            0.0
+        };
+        Ok(Derived {
+            mass: m,
+            gamma_n_pp: pp.gamma_n,
+            gamma_n_pw: pw.gamma_n,
+            t_c_pp: pp.t_c,
+            t_c_pw: pw.t_c,
+            steps_per_contact: verdict.min_steps_per_contact,
+            dt_max: verdict.dt_max,
+            warning: verdict.warning,
+            column_height,
+            simulated_time,
+            particle_steps: n * simulated_time / self.run.dt / 1e6,
+            beverloo_w,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn reduced() -> String {
+        std::fs::read_to_string(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../scenes/reduced_R06.toml"
+        ))
+        .unwrap()
+    }
+
+    #[test]
+    fn shipped_scenes_parse_and_validate() {
+        for name in [
+            "reduced_R06",
+            "paper_R07",
+            "paper_R09",
+            "paper_R11",
+            "paper_R13",
+        ] {
+            let path = format!("{}/../../scenes/{name}.toml", env!("CARGO_MANIFEST_DIR"));
+            let s = Scene::from_file(Path::new(&path)).unwrap_or_else(|e| panic!("{name}: {e}"));
+            assert!(s.derived().unwrap().steps_per_contact > 30.0, "{name}");
+        }
+    }
+
+    #[test]
+    fn paper_scenes_carry_the_paper_parameters() {
+        let path = format!("{}/../../scenes/paper_R09.toml", env!("CARGO_MANIFEST_DIR"));
+        let s = Scene::from_file(Path::new(&path)).unwrap();
+        let rp = 1.0 / 64.0;
+        assert_eq!(s.particles.count, 131_072);
+        assert_eq!(s.particles.radius, rp);
+        assert_eq!(s.container.radius, 32.0 * rp);
+        assert_eq!(s.outlet.radius, 9.0 * rp);
+        assert_eq!(s.material.kn, 1e8);
+        assert_eq!(s.run.dt, 1e-6);
+        assert_eq!(s.material.density, 7520.0);
+        let d = s.derived().unwrap();
+        assert!((d.gamma_n_pp - 164.3).abs() < 0.05 && (d.t_c_pp.unwrap() - 7.70e-5).abs() < 5e-8);
+    }
+
+    #[test]
+    fn unknown_keys_and_bad_values_are_named() {
+        let text = reduced().replace("[outlet]", "[outlet]\ncolour = \"red\"");
+        let e = Scene::from_toml(&text).unwrap_err().0;
+        assert!(e.contains("colour"), "{e}");
+        let text = reduced().replace("restitution = 0.9", "restitution = 1.7");
+        assert_eq!(
+            Scene::from_toml(&text).unwrap_err().0,
+            "invalid material.restitution = 1.7: allowed 0 <= e <= 1"
+        );
+        let text = reduced().replace("dt = 1e-5", "dt = 2e-4");
+        let e = Scene::from_toml(&text).unwrap_err().0;
+        assert!(
+            e.starts_with("run.dt: time step dt = 2e-4 s is too large"),
+            "{e}"
+        );
+        let text = reduced().replace("radius = 0.09375", "radius = 0.9");
+        assert!(Scene::from_toml(&text)
+            .unwrap_err()
+            .0
+            .starts_with("invalid outlet.radius = 0.9"));
+    }
+
+    #[test]
+    fn round_trips_through_toml() {
+        let s = Scene::from_toml(&reduced()).unwrap();
+        assert_eq!(Scene::from_toml(&s.to_toml()).unwrap(), s);
+    }
+}
