@@ -165,7 +165,10 @@ fn default_retries() -> u32 {
 pub struct SamplingSection {
     /// Height of the volume-fraction prism above the outlet plane, m (paper: 2 r_p).
     pub prism_height: f64,
-    /// Lower face of the prism, m (default 0: the prism spans z ∈ [0, h]).
+    /// Lower face of the prism, m (0: the prism spans z ∈ [0, h]). The shipped scenes use −r_p, a
+    /// prism centred on the plane where the velocities are measured: with the prism above the
+    /// plate, ρ ∫ φ v 2πr dr overestimates the measured W by ~20 % on the reduced scene (φ is then
+    /// taken where the grains are slower and denser), centred it agrees within the errors.
     #[serde(default)]
     pub prism_bottom: f64,
     /// Column width Δx = Δy of the prism grid, m (paper: r_p/26).

@@ -52,6 +52,13 @@ fn reduced_silo_discharges_with_the_paper_scaling() {
     let (w, se) = (f("w_kg_s"), f("w_se_kg_s"));
     assert!(se > 0.0 && se < 0.1 * w, "W = {w} ± {se}");
     assert!((w - st["mean_w_kg_s"].as_f64().unwrap()).abs() < 4.0 * se + 0.1 * w);
+    // Continuity: W from the profiles, ρ ∫ φ(r) v(r) 2πr dr, agrees with the counted W within
+    // three combined standard errors.
+    let (wp, sep) = (f("w_from_profiles_kg_s"), f("w_from_profiles_se_kg_s"));
+    assert!(
+        (w - wp).abs() < 3.0 * (se * se + sep * sep).sqrt(),
+        "W = {w} ± {se}, from profiles {wp} ± {sep}"
+    );
     // Every table is there.
     for t in ["crossings", "packing", "flow", "profiles"] {
         assert!(out.join(format!("{t}.parquet")).exists(), "{t}");
