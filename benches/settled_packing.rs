@@ -17,19 +17,7 @@ const R: f64 = 1.0 / 64.0;
 const RC: f64 = 32.0 * R;
 
 fn walls(hole: f64) -> Vec<Wall> {
-    vec![
-        Wall::OrificePlate {
-            z: 0.0,
-            center_x: 0.0,
-            center_y: 0.0,
-            hole_radius: hole,
-        },
-        Wall::Cylinder {
-            center_x: 0.0,
-            center_y: 0.0,
-            radius: RC,
-        },
-    ]
+    Wall::silo(RC, hole)
 }
 
 fn lattice(n: usize) -> Vec<ParticleInit> {

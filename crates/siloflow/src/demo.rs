@@ -28,19 +28,7 @@ pub fn run(p: &DemoParams) -> dem_core::Result<()> {
     let mut cfg = SceneConfig::new(mat, 1e-5);
     let container = 8.0 * r;
     let hole = 5.0 * r;
-    cfg.walls = vec![
-        Wall::OrificePlate {
-            z: 0.0,
-            center_x: 0.0,
-            center_y: 0.0,
-            hole_radius: 0.0,
-        },
-        Wall::Cylinder {
-            center_x: 0.0,
-            center_y: 0.0,
-            radius: container,
-        },
-    ];
+    cfg.walls = Wall::silo(container, 0.0);
     let mut sim = Simulation::new(cfg, p.threads)?;
     // A loose lattice with small pseudo-random velocities.
     let a = 2.2 * r;
@@ -100,19 +88,7 @@ pub fn run(p: &DemoParams) -> dem_core::Result<()> {
         (e.kinetic_translational + e.kinetic_rotational) / init.len() as f64,
         100.0 * sim.max_overlap_ratio()
     );
-    sim.set_walls(vec![
-        Wall::OrificePlate {
-            z: 0.0,
-            center_x: 0.0,
-            center_y: 0.0,
-            hole_radius: hole,
-        },
-        Wall::Cylinder {
-            center_x: 0.0,
-            center_y: 0.0,
-            radius: container,
-        },
-    ])?;
+    sim.set_walls(Wall::silo(container, hole))?;
     let discharge_steps = (p.discharge_time / dt).round() as u64;
     let chunk = (discharge_steps / 10).max(1);
     let mut done = 0;

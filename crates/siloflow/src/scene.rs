@@ -430,19 +430,10 @@ impl Scene {
 
     /// The container walls with the outlet closed (fill) or open (discharge).
     pub fn walls(&self, open: bool) -> Vec<Wall> {
-        vec![
-            Wall::OrificePlate {
-                z: 0.0,
-                center_x: 0.0,
-                center_y: 0.0,
-                hole_radius: if open { self.outlet.radius } else { 0.0 },
-            },
-            Wall::Cylinder {
-                center_x: 0.0,
-                center_y: 0.0,
-                radius: self.container.radius,
-            },
-        ]
+        Wall::silo(
+            self.container.radius,
+            if open { self.outlet.radius } else { 0.0 },
+        )
     }
 
     /// Derived quantities and the time-step verdict (an error when Δt does not resolve a contact).

@@ -4,7 +4,7 @@
 //! the scalar code computes, on any CPU.
 
 use std::ops::{Add, Div, Mul, Neg, Sub};
-use wide::{f64x4, f64x8};
+use wide::f64x4;
 
 /// A scalar or a SIMD vector of f64.
 pub trait Real:
@@ -82,30 +82,6 @@ impl Real for f64x4 {
     }
     #[inline(always)]
     fn any(m: f64x4) -> bool {
-        m.any()
-    }
-}
-
-impl Real for f64x8 {
-    type Mask = f64x8;
-    #[inline(always)]
-    fn splat(x: f64) -> Self {
-        f64x8::splat(x)
-    }
-    #[inline(always)]
-    fn sqrt(self) -> Self {
-        f64x8::sqrt(self)
-    }
-    #[inline(always)]
-    fn gt(self, other: Self) -> f64x8 {
-        self.simd_gt(other)
-    }
-    #[inline(always)]
-    fn select(m: f64x8, a: Self, b: Self) -> Self {
-        m.select(a, b)
-    }
-    #[inline(always)]
-    fn any(m: f64x8) -> bool {
         m.any()
     }
 }

@@ -176,6 +176,25 @@ impl Wall {
         }
     }
 
+    /// The walls of a flat-bottomed silo about the z axis: the bottom plate at z = 0 with a
+    /// centred hole of radius `hole_radius` (0: closed) and the cylinder of radius
+    /// `container_radius`, in that order (m).
+    pub fn silo(container_radius: f64, hole_radius: f64) -> Vec<Wall> {
+        vec![
+            Wall::OrificePlate {
+                z: 0.0,
+                center_x: 0.0,
+                center_y: 0.0,
+                hole_radius,
+            },
+            Wall::Cylinder {
+                center_x: 0.0,
+                center_y: 0.0,
+                radius: container_radius,
+            },
+        ]
+    }
+
     /// Code used for this kind of wall in contact tables: −1 plane, −2 cylinder, −3 plate.
     pub fn kind_code(&self) -> i64 {
         match self {
