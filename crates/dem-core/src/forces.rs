@@ -48,8 +48,6 @@ pub(crate) struct PairInputs<'a> {
 pub(crate) struct Scratch {
     /// Slots in contact, packed at the front of each chunk's range.
     contact_slots: Vec<u32>,
-    /// Contacts per chunk.
-    counts: Vec<usize>,
     /// Force on the row particle i per slot (zero when apart), N.
     force: Vec<Vec3>,
     /// n × F_t per slot (zero when apart), N.
@@ -127,13 +125,12 @@ struct ChunkBuffers<'a> {
 }
 
 /// Detects and evaluates the contacts of rows `rows`, whose slots start at `slot_base`.
-/// Returns the number of contacts.
 fn chunk_pass<const FRICTION: bool>(
     inp: &PairInputs<'_>,
     rows: std::ops::Range<usize>,
     slot_base: usize,
     b: ChunkBuffers<'_>,
-) -> usize {
+) {
     let list = inp.list;
     let (pos, rad) = (inp.pos, inp.radius);
     let slots = list.start[rows.start] as usize..list.start[rows.end] as usize;
@@ -174,7 +171,6 @@ fn chunk_pass<const FRICTION: bool>(
         }
     }
     kernel::<FRICTION>(inp, slot_base, n, b);
-    n
 }
 
 /// Evaluates the `n` contacts packed at the front of `b.contact_slots`, [`L`] at a time.
@@ -316,7 +312,6 @@ pub(crate) fn pairs<const FRICTION: bool>(
     let list = inp.list;
     let slot_bounds: Vec<usize> = bounds.iter().map(|&b| list.start[b] as usize).collect();
     let nchunks = bounds.len() - 1;
-    scratch.counts.resize(nchunks, 0);
     let (mass, gravity) = (out.mass, out.gravity);
     if !parallel {
         for c in 0..nchunks {
@@ -333,7 +328,7 @@ pub(crate) fn pairs<const FRICTION: bool>(
                 force: &mut scratch.force[sa..sb],
                 nxft,
             };
-            scratch.counts[c] = chunk_pass::<FRICTION>(inp, bounds[c]..bounds[c + 1], sa, b);
+            chunk_pass::<FRICTION>(inp, bounds[c]..bounds[c + 1], sa, b);
             let (pa, pb) = (bounds[c], bounds[c + 1]);
             let torque: &mut [Vec3] = if FRICTION {
                 &mut out.torque[pa..pb]
@@ -390,7 +385,7 @@ pub(crate) fn pairs<const FRICTION: bool>(
         let run = |(c, b): (usize, ChunkBuffers<'_>)| {
             chunk_pass::<FRICTION>(inp, bounds[c]..bounds[c + 1], slot_bounds[c], b)
         };
-        scratch.counts = tasks.into_par_iter().map(run).collect();
+        tasks.into_par_iter().for_each(run);
     }
     let scratch = &*scratch;
     let forces = split_at_bounds(&mut out.force[..], bounds);
