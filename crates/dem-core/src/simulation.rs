@@ -855,13 +855,28 @@ impl Simulation {
         out
     }
 
+    /// Translational Σ ½ m v² and rotational Σ ½ I ω² kinetic energy, J (no contact work, unlike
+    /// [`Simulation::energy`]).
+    pub fn kinetic_energy(&self) -> (f64, f64) {
+        let p = &self.particles;
+        let (mut kt, mut kr) = (0.0, 0.0);
+        for k in 0..p.len() {
+            kt += 0.5 * p.mass[k] * p.vel[k].norm_squared();
+            kr += 0.5 / p.inv_inertia[k] * p.omega[k].norm_squared();
+        }
+        (kt, kr)
+    }
+
     /// Energy bookkeeping of the current state, J.
     pub fn energy(&self) -> Energy {
         let p = &self.particles;
-        let mut e = Energy::default();
+        let (kinetic_translational, kinetic_rotational) = self.kinetic_energy();
+        let mut e = Energy {
+            kinetic_translational,
+            kinetic_rotational,
+            ..Energy::default()
+        };
         for k in 0..p.len() {
-            e.kinetic_translational += 0.5 * p.mass[k] * p.vel[k].norm_squared();
-            e.kinetic_rotational += 0.5 / p.inv_inertia[k] * p.omega[k].norm_squared();
             e.gravitational -= p.mass[k] * self.cfg.gravity.dot(&p.pos[k]);
         }
         for c in self.contacts() {

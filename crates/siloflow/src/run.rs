@@ -227,8 +227,8 @@ fn granular_gas(scene: &Scene, rng: &mut Rng) -> Result<Vec<ParticleInit>, RunEr
 
 /// Kinetic energy per particle, J.
 fn kinetic_per_particle(sim: &Simulation) -> f64 {
-    let e = sim.energy();
-    (e.kinetic_translational + e.kinetic_rotational) / sim.particles().len().max(1) as f64
+    let (kt, kr) = sim.kinetic_energy();
+    (kt + kr) / sim.particles().len().max(1) as f64
 }
 
 /// A free position above the free surface for a re-inserted sphere.
