@@ -4,9 +4,11 @@
 //! softened, strongly damped material, then relaxed with the paper material) and cached under
 //! `target/bench-cache/`. The timed part runs the paper material (k_n = 1e8 N/m, e = 0.9, μ = 0.5,
 //! Δt = 1e-6 s) with the cylinder and the bottom plate (outlet closed: a settled state), and reports
-//! particle-timesteps per second at each thread count and the engine's bytes per particle.
+//! particle-timesteps per second at each thread count, the parallel efficiency against the first
+//! thread count given (speed-up / thread ratio), the engine's bytes per particle, and where the
+//! step's time goes ([`dem_core::StepTimings`]: pairs, neighbour builds, walls, integration).
 //!
-//! Usage: `cargo bench -p dem-core --bench settled_packing -- [N ...] [--threads 1,2] [--steps S]`
+//! Usage: `cargo bench -p dem-core --bench settled_packing -- [N ...] [--threads 1,2,4,8,16] [--steps S]`
 
 #[path = "common/packing.rs"]
 mod packing;
@@ -51,21 +53,31 @@ fn main() {
     if counts.is_empty() {
         counts = vec![20_000, 131_072];
     }
-    println!("| particles | threads | steps | particle-steps/s | bytes/particle | pairs/particle | contacts/particle | rebuilds |");
-    println!("|---|---|---|---|---|---|---|---|");
+    println!("| particles | threads | steps | particle-steps/s | parallel efficiency | pairs % | neighbor % | walls % | integrate % | bytes/particle | pairs/particle | contacts/particle | rebuilds |");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     for &n in &counts {
         let pos = settled(n, *threads.iter().max().unwrap());
+        let mut base: Option<(usize, f64)> = None;
         for &t in &threads {
             let mut sim = paper_sim(&pos, t);
             sim.step(500).unwrap(); // warm up: lists, caches, thread pool
             let r0 = sim.stats().rebuilds;
+            let s0 = sim.timings();
             let t0 = Instant::now();
             sim.step(steps).unwrap();
             let wall = t0.elapsed().as_secs_f64();
+            let s1 = sim.timings();
+            let rate = (n as f64 * steps as f64) / wall;
+            let (t_base, r_base) = *base.get_or_insert((t, rate));
+            let efficiency = (rate / r_base) / (t as f64 / t_base as f64);
+            let pct = |a: f64, b: f64| 100.0 * (a - b) / wall;
             let contacts = sim.contacts().len();
             println!(
-                "| {n} | {t} | {steps} | {:.3e} | {} | {:.2} | {:.2} | {} |",
-                (n as f64 * steps as f64) / wall,
+                "| {n} | {t} | {steps} | {rate:.3e} | {efficiency:.2} | {:.0} | {:.0} | {:.0} | {:.0} | {} | {:.2} | {:.2} | {} |",
+                pct(s1.pairs_s, s0.pairs_s),
+                pct(s1.neighbor_s, s0.neighbor_s),
+                pct(s1.walls_s, s0.walls_s),
+                pct(s1.integrate_s, s0.integrate_s),
                 sim.memory_bytes() / n,
                 sim.stats().pairs as f64 / n as f64,
                 contacts as f64 / n as f64,

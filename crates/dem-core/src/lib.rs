@@ -12,7 +12,8 @@
 //! * [`neighbor`]: cell list and Verlet list;
 //! * [`overlap`]: overlaps from positions alone (checking added spheres, relaxing a packing);
 //! * [`integrator`] (private): velocity Verlet and Fincham leap-frog;
-//! * [`simulation`]: the step pipeline and the public API.
+//! * [`simulation`]: the step pipeline and the public API;
+//! * [`timing`]: where a step's wall time goes.
 
 pub mod contact;
 pub mod error;
@@ -25,6 +26,7 @@ pub mod overlap;
 pub mod particles;
 pub mod simulation;
 pub mod state;
+pub mod timing;
 pub mod walls;
 
 pub use error::{DemError, Result};
@@ -37,4 +39,5 @@ pub use simulation::{
     Safeguards, SceneConfig, Simulation, StepObserver,
 };
 pub use state::EngineState;
+pub use timing::StepTimings;
 pub use walls::Wall;

@@ -28,10 +28,12 @@ use crate::material::{
 use crate::neighbor::{CellGrid, NeighborList};
 use crate::overlap::{self, OverlapPolicy, RelaxReport};
 use crate::particles::{Particles, Vec3};
+use crate::timing::{self, StepTimings};
 use crate::walls::Wall;
 use crate::{contact, integrator};
 use nalgebra::UnitQuaternion;
 use rayon::prelude::*;
+use std::time::Instant;
 
 use crate::forces::CHUNK;
 
@@ -258,6 +260,7 @@ pub struct Simulation {
     /// [`Simulation::from_state`]).
     pending_history: Option<(history::SavedHistory, Vec<history::SavedHistory>)>,
     guards: Safeguards,
+    timings: StepTimings,
 }
 
 impl Simulation {
@@ -312,6 +315,7 @@ impl Simulation {
             stats: BroadPhaseStats::default(),
             pending_history: None,
             guards: Safeguards::default(),
+            timings: StepTimings::default(),
         })
     }
 
@@ -519,6 +523,11 @@ impl Simulation {
             walls.iter_mut().for_each(|w| w.scale(factor));
         }
         Ok(())
+    }
+
+    /// Wall time spent in each stage of the step pipeline in this process (see [`timing`]).
+    pub fn timings(&self) -> StepTimings {
+        self.timings
     }
 
     /// Broad-phase counters.
@@ -907,6 +916,7 @@ impl Simulation {
                 ));
             }
         }
+        let in_place = self.list_valid && self.needs_no_list_entry(k, &position);
         let p = &mut self.particles;
         p.pos[k] = position;
         p.vel[k] = velocity;
@@ -930,8 +940,57 @@ impl Simulation {
                 }
             }
         }
-        self.list_valid = false;
+        if in_place {
+            // The lists stay valid: the sphere's reference position is its new one, and it
+            // leaves the wall lists (it is at least a skin from every wall). Its old pair slots
+            // stay, apart, and contribute nothing (their history was just cleared).
+            self.ref_pos[k] = position;
+            for wl in &mut self.wall_lists {
+                if let Some(e) = wl.particle.iter().position(|&pi| pi as usize == k) {
+                    wl.particle.remove(e);
+                    wl.gamma.remove(e);
+                    if !wl.hist.is_empty() {
+                        wl.hist.remove(e);
+                    }
+                    if !wl.side.is_empty() {
+                        wl.side.remove(e);
+                    }
+                }
+            }
+            self.timings.relocations_in_place += 1;
+        } else {
+            self.list_valid = false;
+            self.timings.relocations_rebuilt += 1;
+        }
         Ok(())
+    }
+
+    /// Whether particle `k` put at `x` needs no entry in the current lists: every other
+    /// particle's reference position (where the list was built) is farther than
+    /// r_k + r_max + s from x, and every wall farther than r_k + s. The Verlet argument then
+    /// holds for the new position as for a build: until some particle has moved s/2 from its
+    /// reference (which triggers the next rebuild), no gap closes by more than s, so no pair or
+    /// wall contact is missed. A linear scan, O(N) but far cheaper than the full rebuild it
+    /// saves; a sphere placed near others or near a wall falls back to the rebuild.
+    fn needs_no_list_entry(&self, k: usize, x: &Vec3) -> bool {
+        let skin = self.list.skin;
+        let rk = self.particles.radius[k];
+        if self.ref_pos.len() != self.particles.len() || !(skin > 0.0) {
+            return false;
+        }
+        let reach = rk + self.particles.max_radius() + skin;
+        let reach2 = reach * reach;
+        let clear = self
+            .ref_pos
+            .iter()
+            .enumerate()
+            .all(|(j, q)| j == k || (q - x).norm_squared() > reach2);
+        clear
+            && self
+                .cfg
+                .walls
+                .iter()
+                .all(|w| w.contact(x, 0).0 - rk >= skin)
     }
 
     /// Replaces the contact material (e.g. the discharge material after a damped fill). Friction
@@ -1044,22 +1103,29 @@ impl Simulation {
         observer: &mut Obs,
     ) -> Result<u64> {
         if !self.forces_valid {
+            let mut clock = Instant::now();
             self.guarded_rebuild(false)?;
-            self.compute_forces::<F>(false);
+            timing::lap(&mut clock, &mut self.timings.neighbor_s);
+            self.compute_forces::<F>(false, &mut clock);
             self.forces_valid = true;
         }
         let interval = self.guards.health_interval;
         let mut moves: Vec<Relocation> = Vec::new();
+        let mut clock = Instant::now();
         for taken in 0..n {
             observer.before_step(&self.particles, self.time(), self.cfg.dt);
+            timing::lap(&mut clock, &mut self.timings.observe_before_s);
             let half_skin = 0.5 * self.list.skin;
             let half_skin2 = half_skin * half_skin;
             let max_d2 = self.kick_drift::<F, O>();
+            timing::lap(&mut clock, &mut self.timings.integrate_s);
             if !self.list_valid || max_d2 > half_skin2 {
                 self.guarded_rebuild(true)?;
+                timing::lap(&mut clock, &mut self.timings.neighbor_s);
             }
-            self.compute_forces::<F>(true);
+            self.compute_forces::<F>(true, &mut clock);
             self.kick();
+            timing::lap(&mut clock, &mut self.timings.integrate_s);
             self.steps += 1;
             if self.steps % interval == 0 {
                 if let Some(bad) = self.first_non_finite() {
@@ -1073,6 +1139,7 @@ impl Simulation {
             for m in moves.drain(..) {
                 self.relocate(m.id, m.position, m.velocity)?;
             }
+            timing::lap(&mut clock, &mut self.timings.observe_after_s);
             if !go {
                 return Ok(taken + 1);
             }
@@ -1145,7 +1212,8 @@ impl Simulation {
 
     /// Evaluates the forces of the current positions; `after_drift`: the velocities are those of
     /// the drift just made (half-step), not of the current time (see [`PairInputs::resolve`]).
-    fn compute_forces<const F: bool>(&mut self, after_drift: bool) {
+    /// `clock` is lapped into the pair and the wall timings.
+    fn compute_forces<const F: bool>(&mut self, after_drift: bool, clock: &mut Instant) {
         let p = &mut self.particles;
         let inp = PairInputs {
             pos: &p.pos,
@@ -1168,6 +1236,7 @@ impl Simulation {
             gravity: self.cfg.gravity,
         };
         forces::pairs::<F>(&inp, out, &mut self.scratch, &self.bounds, self.threads > 1);
+        timing::lap(clock, &mut self.timings.pairs_s);
         for (wall, wl) in self.cfg.walls.iter().zip(self.wall_lists.iter_mut()) {
             forces::wall_pass::<F>(
                 wall,
@@ -1184,6 +1253,7 @@ impl Simulation {
                 after_drift,
             );
         }
+        timing::lap(clock, &mut self.timings.walls_s);
     }
 
     /// The current Verlet list (valid after the first step).

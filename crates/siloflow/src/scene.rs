@@ -124,9 +124,17 @@ pub struct OutletSection {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FillSection {
-    /// Solid fraction of the initial gas (spheres placed at random without overlap).
+    /// Solid fraction of the initial gas: at most 0.4 for `random` placement, 0.5 for `lattice`.
     #[serde(default = "default_gas_fraction")]
     pub gas_fraction: f64,
+    /// How the gas is placed: `random` (the default; rejection sampling, no overlaps) or
+    /// `lattice` (a jittered simple-cubic lattice, which reaches denser gases and so a shorter
+    /// fall; give it a `gas_speed` so that the lattice's order is lost before the gas lands).
+    #[serde(default)]
+    pub placement: Placement,
+    /// Speed of every gas sphere at the start, in a random direction, m/s (default 0: at rest).
+    #[serde(default)]
+    pub gas_speed: f64,
     /// Settling ends when the kinetic energy per particle falls below this, J.
     pub ke_threshold: f64,
     /// Longest settling time, s (the run stops with an error if the column has not settled).
@@ -172,6 +180,18 @@ pub struct FillStage {
     pub kn: f64,
     /// Time step, s.
     pub dt: f64,
+}
+
+/// How the fill's gas is placed (see [`FillSection::placement`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Placement {
+    /// Uniformly random positions without overlap (random sequential addition).
+    #[default]
+    Random,
+    /// A simple-cubic lattice with spacing a = d (π / 6φ)^(1/3), each sphere displaced at random
+    /// by up to (a − d)/2 along each axis (so no two overlap).
+    Lattice,
 }
 
 /// Discharge: the outlet is opened and fallen spheres are re-inserted at the top.
@@ -431,13 +451,18 @@ impl Scene {
             ));
         }
         let f = &self.fill;
-        if !(f.gas_fraction.is_finite() && f.gas_fraction > 0.0 && f.gas_fraction <= 0.4) {
+        let (max_fraction, placement) = match f.placement {
+            Placement::Random => (0.4, "random"),
+            Placement::Lattice => (0.5, "lattice"),
+        };
+        if !(f.gas_fraction.is_finite() && f.gas_fraction > 0.0 && f.gas_fraction <= max_fraction) {
             return Err(invalid(
                 "fill.gas_fraction",
                 f.gas_fraction,
-                "0 < gas_fraction <= 0.4 (random placement)",
+                &format!("0 < gas_fraction <= {max_fraction} ({placement} placement)"),
             ));
         }
+        non_negative("fill.gas_speed", f.gas_speed)?;
         positive("fill.ke_threshold", f.ke_threshold)?;
         positive("fill.max_time", f.max_time)?;
         if !(f.soften.is_finite() && (1.0..=1e6).contains(&f.soften)) {

@@ -1,8 +1,10 @@
 //! The fill: a random granular gas poured onto the closed plate, settled with a softened
 //! contact and a larger time step, then stiffened in stages to the scene's k_n and Δt.
 //!
-//! * **Gas**: N spheres at random non-overlapping positions (rejection sampling on a cell hash)
-//!   at solid fraction `fill.gas_fraction`.
+//! * **Gas** ([`granular_gas`]): N spheres at solid fraction `fill.gas_fraction`, either at
+//!   random non-overlapping positions (rejection sampling on a cell hash) or on a jittered
+//!   simple-cubic lattice, which reaches a denser gas (a shorter fall onto the plate). Each
+//!   sphere starts with speed `fill.gas_speed` in a random direction.
 //! * **Stages** ([`Scene::fill_stages`]): stage i of s has k_n / f_i and Δt √f_i with
 //!   f_i = soften^(1 − i/s), so each stage resolves a contact with the scene's steps per contact.
 //!   The first stage ends when the kinetic energy per particle falls below `fill.ke_threshold`;
@@ -18,12 +20,83 @@
 
 use super::RunError;
 use crate::rng::Rng;
-use crate::scene::Scene;
+use crate::scene::{Placement, Scene};
 use dem_core::{ParticleInit, Simulation, Vec3};
 use serde::{Deserialize, Serialize};
 
-/// Random non-overlapping positions for the granular gas (cell-hashed rejection sampling).
+/// The granular gas: positions by `fill.placement`, then the random initial velocities.
 pub fn granular_gas(scene: &Scene, rng: &mut Rng) -> Result<Vec<ParticleInit>, RunError> {
+    let mut gas = match scene.fill.placement {
+        Placement::Random => random_gas(scene, rng)?,
+        Placement::Lattice => lattice_gas(scene, rng),
+    };
+    let speed = scene.fill.gas_speed;
+    if speed > 0.0 {
+        for p in &mut gas {
+            // Uniform on the sphere (Archimedes): z uniform in [−1, 1], azimuth uniform.
+            let z = 2.0 * rng.uniform() - 1.0;
+            let phi = 2.0 * std::f64::consts::PI * rng.uniform();
+            let s = (1.0 - z * z).max(0.0).sqrt();
+            p.velocity = Vec3::new(s * phi.cos(), s * phi.sin(), z) * speed;
+        }
+    }
+    Ok(gas)
+}
+
+/// A simple-cubic lattice filled from the plate upwards, spacing a = d (π / 6φ)^(1/3) so that
+/// the gas has solid fraction φ, each node displaced by a uniform random offset of at most
+/// (a − d)/2 per axis: two spheres are then at least a − (a − d) = d apart. The nodes of the
+/// last, partly filled layer are chosen at random. Only nodes whose whole jitter box lies inside
+/// the cylinder are used (the scene's validation keeps the container wider than a sphere).
+fn lattice_gas(scene: &Scene, rng: &mut Rng) -> Vec<ParticleInit> {
+    let n = scene.particles.count;
+    let r = scene.particles.radius;
+    let d = 2.0 * r;
+    let rc = scene.container.radius - r * 1.0001;
+    let phi = scene.fill.gas_fraction;
+    let a = d * (std::f64::consts::PI / (6.0 * phi)).cbrt();
+    // (Capped so that the node on the axis always fits: a narrow container keeps one column.)
+    let h = (0.4999 * (a - d)).min(0.999 * rc.max(0.0) / std::f64::consts::SQRT_2);
+    // The nodes of one layer: (x, y) on the square grid, centred on the axis.
+    let m = (rc / a).floor() as i64;
+    let layer: Vec<(f64, f64)> = (-m..=m)
+        .flat_map(|i| (-m..=m).map(move |j| (i as f64 * a, j as f64 * a)))
+        .filter(|&(x, y)| (x * x + y * y).sqrt() + h * std::f64::consts::SQRT_2 <= rc)
+        .collect();
+    let layer = if layer.is_empty() {
+        vec![(0.0, 0.0)]
+    } else {
+        layer
+    };
+    let per_layer = layer.len();
+    let mut out = Vec::with_capacity(n);
+    let z0 = r * 1.0001 + h;
+    let mut k = 0usize;
+    while out.len() < n {
+        let z = z0 + k as f64 * a;
+        let mut nodes = layer.clone();
+        let take = (n - out.len()).min(per_layer);
+        if take < nodes.len() {
+            // A partial Fisher–Yates shuffle picks `take` nodes of the top layer at random.
+            let len = nodes.len();
+            for i in 0..take {
+                let j = i + (rng.uniform() * (len - i) as f64) as usize;
+                nodes.swap(i, j.min(len - 1));
+            }
+            nodes.truncate(take);
+        }
+        for (x, y) in nodes {
+            let mut jitter = || h * (2.0 * rng.uniform() - 1.0);
+            let p = Vec3::new(x + jitter(), y + jitter(), z + jitter());
+            out.push(ParticleInit::at_rest(p, r));
+        }
+        k += 1;
+    }
+    out
+}
+
+/// Random non-overlapping positions for the granular gas (cell-hashed rejection sampling).
+fn random_gas(scene: &Scene, rng: &mut Rng) -> Result<Vec<ParticleInit>, RunError> {
     let n = scene.particles.count;
     let r = scene.particles.radius;
     let rc = scene.container.radius - r * 1.0001;
@@ -194,4 +267,77 @@ pub fn report(sim: &Simulation, scene: &Scene) -> serde_json::Value {
         "weight_over_area_pa": hydrostatic,
         "bottom_over_weight": measured / hydrostatic,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tiny(placement: &str, fraction: f64, speed: f64) -> Scene {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenes/tiny_R04.toml");
+        let text = std::fs::read_to_string(path).unwrap().replace(
+            "gas_fraction = 0.3\n",
+            &format!(
+                "gas_fraction = {fraction}\nplacement = \"{placement}\"\ngas_speed = {speed}\n"
+            ),
+        );
+        Scene::from_toml(&text).unwrap()
+    }
+
+    /// The lattice gas: every sphere inside the cylinder and above the plate, no two overlapping
+    /// (checked pair by pair), the count asked for, and a column as tall as the lattice spacing
+    /// a = d (π / 6φ)^(1/3) makes it: full layers of the nodes that fit in the disk, one partial.
+    #[test]
+    fn the_lattice_gas_is_dense_free_of_overlaps_and_moving() {
+        let s = tiny("lattice", 0.45, 0.5);
+        let gas = granular_gas(&s, &mut Rng::new(7)).unwrap();
+        let (n, r, rc) = (s.particles.count, s.particles.radius, s.container.radius);
+        assert_eq!(gas.len(), n);
+        for (i, a) in gas.iter().enumerate() {
+            let p = a.position;
+            assert!(
+                (p.x * p.x + p.y * p.y).sqrt() + r <= rc,
+                "sphere {i} outside the cylinder"
+            );
+            assert!(p.z >= r, "sphere {i} below the plate");
+            assert!(
+                (a.velocity.norm() - 0.5).abs() < 1e-12,
+                "speed of sphere {i}"
+            );
+            for b in &gas[..i] {
+                assert!((b.position - p).norm() >= 2.0 * r, "spheres overlap");
+            }
+        }
+        let a = 2.0 * r * (std::f64::consts::PI / (6.0 * 0.45)).cbrt();
+        let top = gas.iter().map(|g| g.position.z).fold(f64::MIN, f64::max);
+        let layers = ((top - r) / a).round() + 1.0;
+        let per_layer = gas.iter().filter(|g| g.position.z < r + 0.5 * a).count() as f64;
+        assert_eq!(
+            layers,
+            (n as f64 / per_layer).ceil(),
+            "layers of {per_layer} nodes"
+        );
+        // The mean velocity of random directions: |<v>| ~ 0.5/sqrt(3n) each axis; 5 sigma.
+        let mean = gas.iter().map(|g| g.velocity).sum::<Vec3>() / n as f64;
+        assert!(
+            mean.norm() < 5.0 * 0.5 / (n as f64).sqrt(),
+            "mean velocity {mean:?}"
+        );
+        // The same seed gives the same gas.
+        assert_eq!(granular_gas(&s, &mut Rng::new(7)).unwrap(), gas);
+    }
+
+    #[test]
+    fn a_fraction_beyond_the_placement_limit_is_refused_with_the_field() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenes/tiny_R04.toml");
+        let text = std::fs::read_to_string(path).unwrap();
+        for (placement, fraction, limit) in [("random", 0.45, "0.4"), ("lattice", 0.55, "0.5")] {
+            let t = text.replace(
+                "gas_fraction = 0.3\n",
+                &format!("gas_fraction = {fraction}\nplacement = \"{placement}\"\n"),
+            );
+            let e = Scene::from_toml(&t).unwrap_err().to_string();
+            assert!(e.contains("fill.gas_fraction") && e.contains(limit), "{e}");
+        }
+    }
 }

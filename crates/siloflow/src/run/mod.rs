@@ -24,6 +24,7 @@ mod observer;
 pub mod reinsert;
 mod stop;
 mod summary;
+pub mod timing;
 
 pub use observer::step_crossings;
 
@@ -32,7 +33,7 @@ use crate::guard::{GuardState, Verdict};
 use crate::rng::Rng;
 use crate::scene::{Scene, SceneError};
 use crate::tables::{self, ParticleColumns};
-use dem_core::{EngineState, SceneConfig, Simulation};
+use dem_core::{EngineState, SceneConfig, Simulation, StepTimings};
 use dem_sampling as ds;
 use fill::StageLog;
 use serde::{Deserialize, Serialize};
@@ -41,6 +42,7 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Instant;
+use timing::Timing;
 
 /// How a run is driven.
 #[derive(Debug, Clone)]
@@ -197,6 +199,9 @@ struct DriverState {
     /// Wall time and particle-steps of the fill, when the discharge opened a settled state.
     fill_wall_time: f64,
     fill_particle_steps: f64,
+    /// Where this run's wall time went, summed over its segments.
+    #[serde(default)]
+    timing: Timing,
     /// The settled state this run was opened from (`--from`), if any.
     from: Option<PathBuf>,
 }
@@ -353,6 +358,7 @@ impl DriverState {
             fill_wall_time: 0.0,
             fill_particle_steps: 0.0,
             from: None,
+            timing: Timing::default(),
         }
     }
 }
@@ -537,6 +543,8 @@ struct Driver<'a> {
     /// Steps of this segment before the current simulation (a restore starts a new count).
     steps_done: u64,
     steps_at_sim: u64,
+    /// The engine's stage timings when they were last added to `st.timing`.
+    engine_mark: StepTimings,
     was_interrupted: bool,
 }
 
@@ -549,6 +557,7 @@ impl<'a> Driver<'a> {
         sim: Simulation,
     ) -> Self {
         let steps_at_sim = sim.steps();
+        let engine_mark = sim.timings();
         Driver {
             scene,
             opts,
@@ -561,6 +570,7 @@ impl<'a> Driver<'a> {
             last_checkpoint_wall: Instant::now(),
             steps_done: 0,
             steps_at_sim,
+            engine_mark,
             was_interrupted: false,
         }
     }
@@ -616,11 +626,13 @@ impl<'a> Driver<'a> {
                 Phase::Sampling => self.st.log.wall_sampling_s += dw,
                 Phase::Done => {}
             }
-            match self
+            let t_guard = Instant::now();
+            let verdict = self
                 .st
                 .guard
-                .check(&self.scene.guard, &self.sim, energy_scale)
-            {
+                .check(&self.scene.guard, &self.sim, energy_scale);
+            self.st.timing.guard_s += t_guard.elapsed().as_secs_f64();
+            match verdict {
                 Verdict::Go(warnings) => {
                     for w in warnings {
                         self.progress.log(format!("warning: {w}"));
@@ -676,8 +688,16 @@ impl<'a> Driver<'a> {
         )
     }
 
-    /// Adds this segment's wall time and particle-steps to the totals.
+    /// Adds the engine's stage timings since the last call to `st.timing`.
+    fn bank_engine_timings(&mut self) {
+        let now = self.sim.timings();
+        self.st.timing.add_engine(&now, &self.engine_mark);
+        self.engine_mark = now;
+    }
+
+    /// Adds this segment's wall time, particle-steps and stage timings to the totals.
     fn close_segment(&mut self) {
+        self.bank_engine_timings();
         self.st.wall_time += self.t_wall.elapsed().as_secs_f64();
         self.st.particle_steps += self.segment_steps() as f64 * self.scene.particles.count as f64;
         self.t_wall = Instant::now();
@@ -787,12 +807,14 @@ impl<'a> Driver<'a> {
             next_checkpoint: self.st.next_checkpoint,
             next_particle_snapshot: self.st.next_particle_snapshot,
             particle_snapshots: self.st.particle_snapshots,
+            timing: self.st.timing,
             ..DriverState::new(scene, false)
         };
         let (st, sim) = open(scene, &s, &engine, self.threads, fresh)?;
         self.st = st;
         self.sim = sim;
         self.steps_at_sim = self.sim.steps();
+        self.engine_mark = self.sim.timings();
         self.progress.log(format!("outlet open at t = {now:.3} s"));
         Ok(())
     }
@@ -845,9 +867,11 @@ impl<'a> Driver<'a> {
         }
         let now = self.sim.time();
         if self.st.phase == Phase::Sampling && now >= self.st.next_snapshot - 0.5 * dt {
+            let t0 = Instant::now();
             if let Some(s) = self.sampler.packing(&self.sim)? {
                 self.st.snapshots.push(s);
             }
+            self.st.timing.packing_s += t0.elapsed().as_secs_f64();
             self.st.max_overlap_ratio = self.st.max_overlap_ratio.max(self.sim.max_overlap_ratio());
             self.st.next_snapshot += scene.sampling.snapshot_interval;
         }
@@ -903,9 +927,11 @@ impl<'a> Driver<'a> {
                     st.t_sample = now;
                     st.phase = Phase::Sampling;
                     // The first snapshot at once, then one every snapshot_interval.
+                    let t0 = Instant::now();
                     if let Some(s) = self.sampler.packing(&self.sim)? {
                         st.snapshots.push(s);
                     }
+                    st.timing.packing_s += t0.elapsed().as_secs_f64();
                     st.next_snapshot = now + scene.sampling.snapshot_interval;
                 }
             }
@@ -939,8 +965,15 @@ impl<'a> Driver<'a> {
         t
     }
 
-    /// Particle snapshots and checkpoints that are due.
+    /// Particle snapshots and checkpoints that are due (timed as output).
     fn outputs(&mut self) -> Result<(), RunError> {
+        let t0 = Instant::now();
+        let r = self.due_outputs();
+        self.st.timing.output_s += t0.elapsed().as_secs_f64();
+        r
+    }
+
+    fn due_outputs(&mut self) -> Result<(), RunError> {
         let scene = self.scene;
         let dt = self.sim.config().dt;
         let now = self.sim.time();
@@ -974,6 +1007,7 @@ impl<'a> Driver<'a> {
     fn write_checkpoint(&mut self) -> Result<(), RunError> {
         // The totals in a checkpoint include this segment so far.
         let mut st = self.st.clone();
+        st.timing.add_engine(&self.sim.timings(), &self.engine_mark);
         st.wall_time += self.t_wall.elapsed().as_secs_f64();
         st.particle_steps += self.segment_steps() as f64 * self.scene.particles.count as f64;
         st.last_checkpoint = Some(self.sim.time());
@@ -1030,6 +1064,7 @@ impl<'a> Driver<'a> {
             "particle_steps": self.st.particle_steps,
             "particle_steps_per_s": self.st.particle_steps / self.st.wall_time.max(1e-9),
             "stages": self.st.log.fill,
+            "timing": self.st.timing.to_json(self.st.wall_time),
             "report": self.st.fill_report,
             "guard": self.st.guard.to_json(&self.scene.guard),
         });

@@ -255,6 +255,7 @@ pub fn finish(scene: &Scene, f: &Finished<'_>, out: &Path) -> Result<serde_json:
         "wall_time_s": st.wall_time,
         "particle_steps": st.particle_steps,
         "particle_steps_per_s": st.particle_steps / st.wall_time.max(1e-9),
+        "timing": st.timing.to_json(st.wall_time),
         "simulated_time_s": now,
         "t_open_s": nan_to_null(st.t_open),
         "sampling_window_s": [nan_to_null(t_sample), nan_to_null(t_end)],

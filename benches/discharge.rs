@@ -1,0 +1,128 @@
+//! Throughput of a whole run's discharge, through the run driver: the engine with friction, the
+//! outlet crossings before every step, re-insertion after it, packing snapshots, the guard and
+//! the outputs, as `siloflow run` does them. It starts from a state that `siloflow` wrote:
+//!
+//! * `--from DIR`: a settled state (`siloflow fill SCENE --out DIR`), opened with the scene in
+//!   `DIR/scene.toml` (or `--scene FILE`);
+//! * `--resume DIR`: a run's checkpoint (`DIR/checkpoint.bin`, e.g. a discharge already flowing,
+//!   where spheres are being re-inserted). The directory is copied first and left as it was.
+//!
+//! For each thread count it runs `--time` simulated seconds (default 0.01 s) and prints the
+//! run's particle-steps per second (from its `run.json`: the whole segment, restore included),
+//! the parallel efficiency against the first thread count given, and the run's timing breakdown
+//! (`timing` in `run.json`) as percentages of its wall time.
+//!
+//! Usage: `cargo bench -p siloflow --bench discharge -- (--from DIR | --resume DIR)
+//!        [--scene FILE] [--threads 1,2] [--time T]`
+
+use siloflow::run::{self, RunOptions};
+use siloflow::scene::Scene;
+use std::path::{Path, PathBuf};
+
+fn copy_dir(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(from).unwrap() {
+        let e = e.unwrap();
+        if e.file_type().unwrap().is_file() {
+            std::fs::copy(e.path(), to.join(e.file_name())).unwrap();
+        }
+    }
+}
+
+fn main() {
+    let mut from: Option<PathBuf> = None;
+    let mut resume: Option<PathBuf> = None;
+    let mut scene_file: Option<PathBuf> = None;
+    let mut threads = vec![1usize, 2];
+    let mut time = 0.01f64;
+    let mut args = std::env::args().skip(1);
+    while let Some(a) = args.next() {
+        match a.as_str() {
+            "--from" => from = args.next().map(PathBuf::from),
+            "--resume" => resume = args.next().map(PathBuf::from),
+            "--scene" => scene_file = args.next().map(PathBuf::from),
+            "--threads" => {
+                threads = args
+                    .next()
+                    .unwrap()
+                    .split(',')
+                    .map(|t| t.parse().unwrap())
+                    .collect()
+            }
+            "--time" => time = args.next().unwrap().parse().unwrap(),
+            _ => {}
+        }
+    }
+    let (dir, resuming) = match (&from, &resume) {
+        (Some(d), None) => (d.clone(), false),
+        (None, Some(d)) => (d.clone(), true),
+        _ => {
+            eprintln!("usage: discharge (--from SETTLED_DIR | --resume RUN_DIR) [--scene FILE] [--threads 1,2] [--time T]");
+            std::process::exit(2);
+        }
+    };
+    let scene_path = scene_file.unwrap_or_else(|| dir.join("scene.toml"));
+    let scene = Scene::from_file(&scene_path).unwrap_or_else(|e| panic!("{e}"));
+    let start = if resuming {
+        // The checkpoint's driver part (JSON after the 19-byte magic, the format and its
+        // length) holds the time it was taken at.
+        let b = std::fs::read(dir.join("checkpoint.bin")).expect("DIR/checkpoint.bin of a run");
+        let n = u64::from_le_bytes(b[23..31].try_into().unwrap()) as usize;
+        serde_json::from_slice::<serde_json::Value>(&b[31..31 + n]).unwrap()["last_checkpoint"]
+            .as_f64()
+    } else {
+        let f = std::fs::read(dir.join("fill.json")).expect("DIR/fill.json of a settled state");
+        serde_json::from_slice::<serde_json::Value>(&f).unwrap()["simulated_time_s"].as_f64()
+    }
+    .expect("the start time (simulated_time_s in fill.json or run.json)");
+    println!(
+        "{} spheres, {} s of discharge from t = {start:.4} s ({})",
+        scene.particles.count,
+        time,
+        if resuming {
+            "resumed run"
+        } else {
+            "settled state"
+        }
+    );
+    println!("| threads | particle-steps/s | parallel efficiency | pairs % | neighbor % | walls % | integrate % | crossings % | reinsertion % | packing % | guard % | output % | other % | re-insertions in place / rebuilt |");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    let root = PathBuf::from("target/bench-discharge");
+    let mut base: Option<(usize, f64)> = None;
+    for &t in &threads {
+        let out = root.join(format!("threads{t}"));
+        let _ = std::fs::remove_dir_all(&out);
+        let opts = RunOptions {
+            threads: Some(t),
+            until: Some(start + time),
+            ..RunOptions::new(&out)
+        };
+        let v = if resuming {
+            copy_dir(&dir, &out);
+            run::run(&scene, &opts, true)
+        } else {
+            run::run_from(&scene, &opts, &dir)
+        }
+        .unwrap_or_else(|e| panic!("{e}"));
+        let rate = v["particle_steps_per_s"].as_f64().unwrap();
+        let (t0, r0) = *base.get_or_insert((t, rate));
+        let eff = (rate / r0) / (t as f64 / t0 as f64);
+        let f = &v["timing"]["fraction_of_wall"];
+        let p = |k: &str| 100.0 * f[k].as_f64().unwrap_or(f64::NAN);
+        println!(
+            "| {t} | {rate:.3e} | {eff:.2} | {:.0} | {:.0} | {:.0} | {:.0} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {} / {} |",
+            p("pairs"),
+            p("neighbor"),
+            p("walls"),
+            p("integrate"),
+            p("crossings"),
+            p("reinsertion"),
+            p("packing"),
+            p("guard"),
+            p("output"),
+            p("other"),
+            v["timing"]["relocations_in_place"],
+            v["timing"]["relocations_rebuilt"],
+        );
+    }
+}
