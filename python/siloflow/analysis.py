@@ -13,6 +13,10 @@ Conventions
 * Units are SI throughout (m, s, kg, m/s, kg/s); φ is dimensionless.
 * ``v`` is the downward speed, v = −v_z > 0 (gravity along −z). The Rust side and the paper's
   Fig. 2 keep the sign (v_z < 0); the shapes and fits are the same.
+* Crossings are counted net, down minus up: ``crossings.parquet`` has a ``direction`` column
+  (+1 downward, −1 upward crossing), counts are sums of it and means over crossings are
+  direction-weighted (:func:`crossing_directions`). A table written before the column existed
+  holds downward crossings only and is read as all +1.
 * Every table is a :class:`polars.DataFrame`; functions that take a table also accept a
   :class:`pyarrow.Table` (converted with :func:`polars.from_arrow`).
 * Every fit returns a :class:`Fit`: a frozen dataclass with the parameters, their one-standard-error
@@ -47,6 +51,7 @@ __all__ = [
     "load_run",
     "load_runs",
     "bin_edges",
+    "crossing_directions",
     "velocity_profile",
     "packing_profile",
     "split_profiles",
@@ -254,6 +259,24 @@ def _require(df: pl.DataFrame, cols: Iterable[str], name: str) -> None:
     missing = [c for c in cols if c not in df.columns]
     if missing:
         raise ValueError(f"{name}: missing column(s) {missing} (has {df.columns})")
+
+
+def crossing_directions(crossings: Table) -> np.ndarray:
+    """The direction of each row of a crossings table as int64: +1 downward, −1 upward.
+
+    From the ``direction`` column; a table without it (written before upward crossings were
+    recorded) holds downward crossings only, so every row is +1. Any other value is a
+    ValueError naming the row."""
+    df = _frame(crossings, "crossings")
+    if "direction" not in df.columns:
+        return np.ones(df.height, dtype=np.int64)
+    d = df["direction"].to_numpy().astype(np.int64)
+    bad = np.flatnonzero((d != 1) & (d != -1))
+    if bad.size:
+        raise ValueError(
+            f"crossings: direction[{bad[0]}] = {d[bad[0]]}: allowed +1 (down) or -1 (up)"
+        )
+    return d
 
 
 def _arr(x: ArrayLike, name: str) -> np.ndarray:
@@ -464,15 +487,22 @@ def velocity_profile(
 ) -> pl.DataFrame:
     """Azimuthally averaged vertical velocity v(r) at the outlet plane (paper Fig. 2a).
 
-    For the downward crossings (v_z < 0) with ``window[0] <= time <= window[1]``, binned by
-    r = √(x² + y²) into ``bins`` (bin k = [r_k, r_{k+1}), the last bin also holds r = R; crossings
-    with r > R are dropped):
+    For the crossings with ``window[0] <= time <= window[1]``, binned by r = √(x² + y²) into
+    ``bins`` (bin k = [r_k, r_{k+1}), the last bin also holds r = R; crossings with r > R are
+    dropped), each weighted by its direction d = ±1 (:func:`crossing_directions`; a table without
+    the column keeps its rows with v_z < 0, all +1), with u = −v_z:
 
-        v_k = (1/n_k) Σ (−v_z),    v_se_k = s_k / √n_k   (s_k with n − 1 in the denominator).
+        v_k = Σ u / N_k,   N_k = Σ d   (net count, down − up),
+        v_se_k = √(n_k/(n_k − 1) · Σ (u − v_k d)²) / N_k   (n_k crossings of either direction).
 
-    Columns: bin, r_lo, r_hi, r_mid, r_mean (mean r of the crossings in the bin), v (m/s, > 0
-    downward), v_se, count. Empty bins have v = NaN and count 0; bins with one crossing v_se = NaN.
-    The mean is per crossing, i.e. weighted by the number flux through the bin.
+    This is the direction-weighted mean of the downward speed |v_z| (d·|v_z| = u): an upward
+    crossing cancels the downward one that brought the sphere below the plane. With every
+    crossing downward it is the plain mean per crossing (weighted by the number flux through the
+    bin) with v_se = s/√n, and the same arithmetic as the engine's ``profiles.parquet``.
+
+    Columns: bin, r_lo, r_hi, r_mid, r_mean (direction-weighted mean r of the crossings in the
+    bin), v (m/s, > 0 downward), v_se, count (net, Int64). Bins with no net downward crossing have
+    v = NaN; bins with one crossing v_se = NaN.
     """
     df = _frame(crossings, "crossings")
     _require(df, ["x", "y", "vz"] + (["time"] if window is not None else []), "crossings")
@@ -480,7 +510,9 @@ def velocity_profile(
     if window is not None:
         t0, t1 = window
         df = df.filter((pl.col("time") >= t0) & (pl.col("time") <= t1))
-    df = df.filter(pl.col("vz") < 0)
+    if "direction" not in df.columns:
+        df = df.filter(pl.col("vz") < 0)
+    d = crossing_directions(df).astype(float)
     if "r" in df.columns:
         r = df["r"].to_numpy().astype(float)
     else:
@@ -489,31 +521,22 @@ def velocity_profile(
     k = np.searchsorted(edges, r, side="right") - 1
     k[r == edges[-1]] = nb - 1
     keep = (k >= 0) & (k < nb)
-    pts = pl.DataFrame(
-        {
-            "bin": pl.Series(k[keep], dtype=pl.UInt32),
-            "r": r[keep],
-            "v": -df["vz"].to_numpy().astype(float)[keep],
-        }
-    )
-    agg = pts.group_by("bin").agg(
-        count=pl.len().cast(pl.UInt64),
-        v=pl.col("v").mean(),
-        v_sd=pl.col("v").std(ddof=1),
-        r_mean=pl.col("r").mean(),
-    )
-    out = (
-        _bin_frame(edges)
-        .join(agg, on="bin", how="left")
-        .sort("bin")
-        .with_columns(
-            pl.col("count").fill_null(0),
-            pl.col("v").fill_null(math.nan),
-            pl.col("r_mean").fill_null(math.nan),
-            (pl.col("v_sd") / pl.col("count").cast(pl.Float64).sqrt()).fill_null(math.nan).alias("v_se"),
-        )
-    )
-    return out.select("bin", "r_lo", "r_hi", "r_mid", "r_mean", "v", "v_se", "count")
+    k, d, r = k[keep], d[keep], r[keep]
+    u = -df["vz"].to_numpy().astype(float)[keep]
+    n = np.bincount(k, minlength=nb).astype(float)
+    net = np.bincount(k, weights=d, minlength=nb)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        v = np.where(net > 0, np.bincount(k, weights=u, minlength=nb) / net, math.nan)
+        r_mean = np.where(net > 0, np.bincount(k, weights=d * r, minlength=nb) / net, math.nan)
+        e = u - v[k] * d
+        ss = np.bincount(k, weights=e * e, minlength=nb)
+        se = np.where((n >= 2) & (net > 0), np.sqrt(n / (n - 1) * ss) / net, math.nan)
+    return _bin_frame(edges).with_columns(
+        pl.Series("r_mean", r_mean),
+        pl.Series("v", v),
+        pl.Series("v_se", se),
+        pl.Series("count", np.rint(net).astype(np.int64), dtype=pl.Int64),
+    ).select("bin", "r_lo", "r_hi", "r_mid", "r_mean", "v", "v_se", "count")
 
 
 def packing_profile(packing: Table, window: tuple[float, float] | None = None) -> pl.DataFrame:
@@ -1125,16 +1148,21 @@ def fit_beverloo(
 
 
 def _run_w(run: Run) -> tuple[float, float]:
-    """W ± SE from run.json, else m N / T ± m √N / T from the crossings in the window."""
+    """W ± SE from run.json, else the net m N / T ± m √n / T from the crossings in the window
+    (N = down − up, n = down + up: the variance of a difference of two independent Poisson
+    counts is the sum of their means)."""
     w, se = run.result("w_kg_s"), run.result("w_se_kg_s")
     if math.isfinite(w) and math.isfinite(se):
         return w, se
     if run.crossings is None:
         raise ValueError(f"{run.path}: no results.w_kg_s in run.json and no crossings.parquet")
     t0, t1 = run.window
-    c = run.crossings.filter((pl.col("time") >= t0) & (pl.col("time") <= t1) & (pl.col("vz") < 0))
-    n, T, m = c.height, t1 - t0, run.particle_mass
-    return m * n / T, m * math.sqrt(max(n, 1)) / T
+    c = run.crossings.filter((pl.col("time") >= t0) & (pl.col("time") <= t1))
+    if "direction" not in c.columns:
+        c = c.filter(pl.col("vz") < 0)
+    d = crossing_directions(c)
+    N, n, T, m = int(d.sum()), d.size, t1 - t0, run.particle_mass
+    return m * N / T, m * math.sqrt(max(n, 1)) / T
 
 
 def sweep_table(runs: Sequence[Run]) -> pl.DataFrame:

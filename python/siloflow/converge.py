@@ -44,6 +44,7 @@ from typing import Any, Iterable, Mapping, Optional, Sequence, Union
 import numpy as np
 import polars as pl
 
+from siloflow import analysis as an
 from siloflow.cli import ArgumentParser, UsageError
 
 PathLike = Union[str, "os.PathLike[str]"]
@@ -116,14 +117,17 @@ def blocking_analysis(
     t1: float,
     base_blocks: int = BASE_BLOCKS,
     min_blocks: int = MIN_BLOCKS,
+    direction: Optional[np.ndarray] = None,
 ) -> dict[str, Any]:
-    """Flyvbjerg–Petersen blocking analysis of W = m·count/(t1 − t0) over [t0, t1), the same
-    arithmetic as dem-sampling's ``blocking_analysis``: ``base_blocks`` equal blocks merged
-    pairwise down to ``min_blocks``; at each level se = s(W_b)/√n_b with uncertainty
-    se/√(2(n_b − 1)); the chosen level is the first one that no later level exceeds by more than
-    twice their combined uncertainty (the SE has stopped growing).
+    """Flyvbjerg–Petersen blocking analysis of the net W = m·count/(t1 − t0) over [t0, t1), the
+    same arithmetic as dem-sampling's ``blocking_analysis`` with ``Masses::Directed``:
+    ``base_blocks`` equal blocks merged pairwise down to ``min_blocks``; at each level
+    se = s(W_b)/√n_b with uncertainty se/√(2(n_b − 1)); the chosen level is the first one that no
+    later level exceeds by more than twice their combined uncertainty (the SE has stopped
+    growing). ``direction`` (+1 down, −1 up per crossing, default all +1) weights each crossing,
+    so count and W are down minus up.
 
-    Returns ``w``, ``se``, ``block_len``, ``n_blocks``, ``plateau`` and ``count``."""
+    Returns ``w``, ``se``, ``block_len``, ``n_blocks``, ``plateau`` and ``count`` (net)."""
     if not (t1 > t0):
         raise ValueError(f"invalid window [{t0}, {t1}): allowed t1 > t0")
     for name, b in (("min_blocks", min_blocks), ("base_blocks", base_blocks)):
@@ -132,11 +136,15 @@ def blocking_analysis(
     if base_blocks < min_blocks:
         raise ValueError(f"invalid base_blocks = {base_blocks}: allowed >= min_blocks = {min_blocks}")
     times = np.asarray(times, dtype=np.float64)
-    sel = times[(times >= t0) & (times < t1)]
+    d = np.ones(times.size) if direction is None else np.asarray(direction, dtype=np.float64)
+    if d.shape != times.shape:
+        raise ValueError(f"direction has {d.size} entries, times {times.size}: allowed the same")
+    in_w = (times >= t0) & (times < t1)
+    sel, d = times[in_w], d[in_w]
     span = t1 - t0
     scale = base_blocks / span
     k = np.minimum(((sel - t0) * scale).astype(np.int64), base_blocks - 1)
-    m = np.bincount(k, minlength=base_blocks).astype(np.float64) * mass
+    m = np.bincount(k, weights=d, minlength=base_blocks).astype(np.float64) * mass
     w = float(m.sum()) / span
     levels = []
     nb = base_blocks
@@ -164,8 +172,29 @@ def blocking_analysis(
         "block_len": tau,
         "n_blocks": nb,
         "plateau": chosen + 1 < len(levels),
-        "count": int(sel.size),
+        "count": int(round(float(d.sum()))),
     }
+
+
+def _directed_mean_se(vz: np.ndarray, d: np.ndarray) -> tuple[float, float]:
+    """The direction-weighted mean of v_z (negative downwards) and its SE, as dem-sampling's
+    ``velocity_profile``: v = Σ v_z / N with N = Σ d the net count (= Σ d u / Σ d for the
+    downward velocity u = −|v_z|, so an upward crossing cancels a downward one), and the
+    ratio-estimator SE √(n/(n − 1) Σ (v_z − v d)²) / N; NaN without a net downward crossing (SE
+    also with fewer than two crossings). With every d = +1 this is the mean and s/√n."""
+    vz = np.asarray(vz, dtype=np.float64)
+    d = np.asarray(d, dtype=np.float64)
+    ok = np.isfinite(vz)
+    vz, d = vz[ok], d[ok]
+    net = float(d.sum())
+    if net <= 0:
+        return math.nan, math.nan
+    mean = float(vz.sum()) / net
+    n = vz.size
+    if n < 2:
+        return mean, math.nan
+    ss = float(np.sum((vz - mean * d) ** 2))
+    return mean, math.sqrt(n / (n - 1) * ss) / net
 
 
 def _mean_se(x: np.ndarray) -> tuple[float, float]:
@@ -225,13 +254,15 @@ def window_results(run_dir: PathLike, t0: Optional[float] = None, t1: Optional[f
     sampling window [t0, t1) (default: the run's own window from run.json), from its
     crossings.parquet and packing.parquet, with the engine's definitions:
 
-    * W = m·count/(t1 − t0) over the crossings with t0 ≤ t < t1; its SE from the blocking
-      analysis with 64 base blocks when the window holds ≥ 64 crossings (as run.json). With fewer,
-      where run.json has no SE, the base is the largest power of two ≤ count (at least 4 blocks),
-      marked in ``w_se_method``.
-    * v(r): mean vz (negative downwards) of the crossings per equal-width radial bin over
-      [0, R]; v(0) the pooled mean and SE of the innermost k bins, k the smallest number holding
-      ≥ 50 crossings, at most max(1, nbins/4).
+    * W = m·count/(t1 − t0) over the crossings with t0 ≤ t < t1, count net (down − up, from the
+      ``direction`` column; all +1 in a table without it); its SE from the blocking analysis
+      with 64 base blocks when the window holds ≥ 64 crossings (as run.json). With fewer, where
+      run.json has no SE, the base is the largest power of two ≤ the crossings (at least 4
+      blocks), marked in ``w_se_method``.
+    * v(r): the direction-weighted mean vz (negative downwards) of the crossings per equal-width
+      radial bin over [0, R] (:func:`_directed_mean_se`); v(0) the pooled mean and SE of the
+      innermost k bins, k the smallest number holding ≥ 50 net crossings, at most
+      max(1, nbins/4).
     * φ(r): mean and SE over the packing snapshots with t0 − 1e-9 ≤ time ≤ t1 + 1e-9; φ(0) its
       central bin.
     * W from the profiles: −ρ Σ_k φ_k v_k π (r_{k+1}² − r_k²) with the propagated SE (empty bins
@@ -252,36 +283,40 @@ def window_results(run_dir: PathLike, t0: Optional[float] = None, t1: Optional[f
     nb = int(scene["sampling"]["radial_bins"])
     cr = pl.read_parquet(run_dir / "crossings.parquet")
     times = cr["time"].to_numpy()
+    direction = an.crossing_directions(cr)
     in_w = (times >= t0) & (times < t1)
-    count = int(in_w.sum())
-    # W and its standard error.
+    rows = int(in_w.sum())
+    count = int(direction[in_w].sum())
+    # W (net) and its standard error.
     w = mass * count / (t1 - t0)
     w_se, block_len, method = math.nan, math.nan, "none (fewer than 4 crossings)"
-    if count >= BASE_BLOCKS:
-        b = blocking_analysis(times, mass, t0, t1, BASE_BLOCKS, MIN_BLOCKS)
+    if rows >= BASE_BLOCKS:
+        b = blocking_analysis(times, mass, t0, t1, BASE_BLOCKS, MIN_BLOCKS, direction)
         w, w_se, block_len, method = b["w"], b["se"], b["block_len"], f"blocking {BASE_BLOCKS}"
-    elif count >= MIN_BLOCKS:
-        base = 1 << int(math.floor(math.log2(count)))
-        b = blocking_analysis(times, mass, t0, t1, base, MIN_BLOCKS)
+    elif rows >= MIN_BLOCKS:
+        base = 1 << int(math.floor(math.log2(rows)))
+        b = blocking_analysis(times, mass, t0, t1, base, MIN_BLOCKS, direction)
         w, w_se, block_len, method = b["w"], b["se"], b["block_len"], f"blocking {base} (fewer than {BASE_BLOCKS} crossings)"
     # v(r) and v(0).
     edges = R * (np.arange(nb + 1, dtype=np.float64) / nb)
     edges[nb] = R
     r = cr["r"].to_numpy()[in_w]
     vz = cr["vz"].to_numpy()[in_w]
+    d = direction[in_w]
     ok = (r >= 0.0) & (r <= R)
     k_of = np.minimum(np.searchsorted(edges, r[ok], side="right") - 1, nb - 1)
-    vz_in = vz[ok]
-    counts = np.bincount(k_of, minlength=nb)
+    vz_in, d_in = vz[ok], d[ok]
+    counts = np.rint(np.bincount(k_of, weights=d_in, minlength=nb)).astype(np.int64)
     v_mean = np.full(nb, math.nan)
     v_se = np.full(nb, math.nan)
     for k in range(nb):
-        v_mean[k], v_se[k] = _mean_se(vz_in[k_of == k])
+        v_mean[k], v_se[k] = _directed_mean_se(vz_in[k_of == k], d_in[k_of == k])
     kmax = max(nb // 4, 1)
     kc = 1
     while kc < kmax and counts[:kc].sum() < 50:
         kc += 1
-    v0, v0_se = _mean_se(vz_in[k_of < kc]) if counts[:kc].sum() else (math.nan, math.nan)
+    inner = k_of < kc
+    v0, v0_se = _directed_mean_se(vz_in[inner], d_in[inner]) if inner.any() else (math.nan, math.nan)
     # φ(r) and φ(0).
     pk = pl.read_parquet(run_dir / "packing.parquet")
     pk = pk.filter((pl.col("time") >= t0 - 1e-9) & (pl.col("time") <= t1 + 1e-9))

@@ -51,7 +51,8 @@ class Run:
         return pq.read_table(path)
 
     def crossings(self) -> pa.Table:
-        """Every downward crossing of the outlet plane: time (s), id, x, y, r (m), vx, vy, vz (m/s)."""
+        """Every crossing of the outlet plane: time (s), id, x, y, r (m), vx, vy, vz (m/s), direction
+        (+1 down, −1 up; counts are net, down minus up)."""
         return self._table("crossings")
 
     def packing(self) -> pa.Table:

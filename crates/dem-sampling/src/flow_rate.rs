@@ -1,8 +1,12 @@
 //! Mass flow rate through the outlet (SPEC §2 steps 3–4; Maza et al. 2013, Eq. 3 and
 //! "W = ⟨φ(r)⟩⟨v(r)⟩A").
 //!
-//! - From crossing times over a window [t0, t1): W = Σ m_i / (t1 − t0) over the crossings with
-//!   t0 ≤ t_i < t1 (= m · count / (t1 − t0) for equal masses), [`flow_rate`].
+//! - From crossing times over a window [t0, t1): W = Σ d_i m_i / (t1 − t0) over the crossings with
+//!   t0 ≤ t_i < t1 (= m · (down − up) / (t1 − t0) for equal masses), [`flow_rate`]. The
+//!   direction d_i is +1 for a downward crossing and −1 for an upward one
+//!   ([`Masses::Directed`]; the other variants are all +1), so W is the *net* mass rate: a sphere
+//!   that falls through, bounces back above the plane and falls through again counts once. Every
+//!   count below (per window, block and interval) is net in the same way.
 //! - Its standard error by block averaging: split the window into n_b equal blocks, W_b = mass in
 //!   block b / block length, SE = s(W_b)/√n_b, [`block_average`]; and a Flyvbjerg–Petersen
 //!   blocking analysis (J. Chem. Phys. 91, 461 (1989)) that doubles the block length until the SE
@@ -22,13 +26,22 @@
 
 use crate::error::{check_finite, check_greater, check_len, check_positive, Result, SamplingError};
 
-/// The mass carried by each crossing.
+/// The mass carried by each crossing, and its direction.
 #[derive(Debug, Clone, Copy)]
 pub enum Masses<'a> {
-    /// Every crossing carries the same mass (kg, finite and > 0).
+    /// Every crossing carries the same mass (kg, finite and > 0) downwards.
     Uniform(f64),
-    /// One mass per crossing (kg, each finite and > 0), indexed like the times.
+    /// One mass per crossing (kg, each finite and > 0), indexed like the times, downwards.
     PerCrossing(&'a [f64]),
+    /// Every crossing carries the same mass (kg, finite and > 0) in its direction, one per
+    /// crossing indexed like the times: +1 downward, −1 upward ([`crate::Crossing::direction`]).
+    /// The crossing's weight in the rate is `mass · direction`, so W is down minus up.
+    Directed {
+        /// Mass of one sphere (kg).
+        mass: f64,
+        /// +1 (down) or −1 (up) per crossing.
+        direction: &'a [i8],
+    },
 }
 
 fn validate(times: &[f64], masses: Masses<'_>, t0: f64, t1: f64) -> Result<()> {
@@ -51,35 +64,54 @@ fn validate(times: &[f64], masses: Masses<'_>, t0: f64, t1: f64) -> Result<()> {
                 });
             }
         }
+        Masses::Directed { mass, direction } => {
+            check_positive("mass", mass, "kg")?;
+            check_len("direction", direction.len(), times.len(), "times")?;
+            if let Some(i) = direction.iter().position(|&d| d != 1 && d != -1) {
+                return Err(SamplingError::ElementOutOfRange {
+                    field: "direction",
+                    index: i,
+                    component: None,
+                    value: direction[i] as f64,
+                    allowed: "+1 (down) or -1 (up)".into(),
+                });
+            }
+        }
     }
     Ok(())
 }
 
+/// The signed mass (kg) and the direction (+1 down, −1 up) of crossing `i`.
 #[inline]
-fn mass_of(masses: Masses<'_>, i: usize) -> f64 {
+fn mass_of(masses: Masses<'_>, i: usize) -> (f64, i64) {
     match masses {
-        Masses::Uniform(m) => m,
-        Masses::PerCrossing(ms) => ms[i],
+        Masses::Uniform(m) => (m, 1),
+        Masses::PerCrossing(ms) => (ms[i], 1),
+        Masses::Directed { mass, direction } => {
+            let d = direction[i] as i64;
+            (mass * d as f64, d)
+        }
     }
 }
 
-/// Adds the mass and count of each crossing in [t0, t1) to the one of `n` equal sub-intervals
-/// holding it. Inputs already validated.
+/// Adds the signed mass and the direction (net count) of each crossing in [t0, t1) to the one of
+/// `n` equal sub-intervals holding it. Inputs already validated.
 fn histogram(
     times: &[f64],
     masses: Masses<'_>,
     t0: f64,
     t1: f64,
     mass: &mut [f64],
-    count: &mut [usize],
+    count: &mut [i64],
 ) {
     let n = mass.len();
     let scale = n as f64 / (t1 - t0);
     for (i, &t) in times.iter().enumerate() {
         if t >= t0 && t < t1 {
             let k = (((t - t0) * scale) as usize).min(n - 1);
-            mass[k] += mass_of(masses, i);
-            count[k] += 1;
+            let (m, d) = mass_of(masses, i);
+            mass[k] += m;
+            count[k] += d;
         }
     }
 }
@@ -102,11 +134,11 @@ fn mean_sd(x: &[f64]) -> (f64, f64) {
 /// The flow rate over one window.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FlowRate {
-    /// Mass flow rate (kg/s).
+    /// Net mass flow rate (kg/s).
     pub w: f64,
-    /// Crossings in [t0, t1).
-    pub count: usize,
-    /// Their total mass (kg).
+    /// Net crossings in [t0, t1): down minus up.
+    pub count: i64,
+    /// Their net mass (kg).
     pub mass: f64,
     /// Window start (s).
     pub t0: f64,
@@ -114,12 +146,12 @@ pub struct FlowRate {
     pub t1: f64,
 }
 
-/// W = Σ m_i / (t1 − t0) over the crossing `times` (s) in [t0, t1). Errors on non-finite times,
-/// t1 ≤ t0, or masses that are not finite and > 0.
+/// W = Σ d_i m_i / (t1 − t0) over the crossing `times` (s) in [t0, t1). Errors on non-finite
+/// times, t1 ≤ t0, masses that are not finite and > 0, or directions other than ±1.
 pub fn flow_rate(times: &[f64], masses: Masses<'_>, t0: f64, t1: f64) -> Result<FlowRate> {
     validate(times, masses, t0, t1)?;
     let mut mass = [0.0];
-    let mut count = [0usize];
+    let mut count = [0i64];
     histogram(times, masses, t0, t1, &mut mass, &mut count);
     Ok(FlowRate {
         w: mass[0] / (t1 - t0),
@@ -162,7 +194,7 @@ pub fn block_average(
         });
     }
     let mut mass = vec![0.0; n_blocks];
-    let mut count = vec![0usize; n_blocks];
+    let mut count = vec![0i64; n_blocks];
     histogram(times, masses, t0, t1, &mut mass, &mut count);
     let tau = (t1 - t0) / n_blocks as f64;
     let w: Vec<f64> = mass.iter().map(|m| m / tau).collect();
@@ -238,7 +270,7 @@ pub fn blocking_analysis(
         });
     }
     let mut mass = vec![0.0; base_blocks];
-    let mut count = vec![0usize; base_blocks];
+    let mut count = vec![0i64; base_blocks];
     histogram(times, masses, t0, t1, &mut mass, &mut count);
     let span = t1 - t0;
     let w = mass.iter().sum::<f64>() / span;
@@ -289,9 +321,9 @@ pub struct FlowInterval {
     pub t_start: f64,
     /// Interval end (s, excluded).
     pub t_end: f64,
-    /// Crossings in [t_start, t_end).
-    pub count: usize,
-    /// Mass flow rate over the interval (kg/s).
+    /// Net crossings in [t_start, t_end): down minus up.
+    pub count: i64,
+    /// Net mass flow rate over the interval (kg/s).
     pub w: f64,
 }
 
@@ -318,7 +350,7 @@ pub fn flow_series(
     let n = n as usize;
     let end = t0 + n as f64 * interval;
     let mut mass = vec![0.0; n];
-    let mut count = vec![0usize; n];
+    let mut count = vec![0i64; n];
     histogram(times, masses, t0, end, &mut mass, &mut count);
     Ok((0..n)
         .map(|k| FlowInterval {
@@ -635,6 +667,64 @@ mod tests {
         let s = flow_series(&times, Masses::Uniform(1.0), 0.0, 2.0, 0.5).unwrap();
         assert_eq!(s.len(), 4);
         assert!(s.iter().all(|i| i.count == 1 && i.w == 2.0));
+    }
+
+    /// Directed crossings count net: a sphere down at 0.1 s, back up at 0.2 s and down again at
+    /// 0.3 s is one sphere through the plane; an upward crossing alone in an interval makes that
+    /// interval's count and rate negative. All arithmetic is exact (small integers times 2).
+    #[test]
+    fn directed_crossings_count_net() {
+        let times = [0.1, 0.2, 0.3, 0.6, 1.2];
+        let dirs = [1, -1, 1, 1, -1];
+        let m = Masses::Directed {
+            mass: 2.0,
+            direction: &dirs,
+        };
+        let f = flow_rate(&times, m, 0.0, 1.0).unwrap();
+        assert_eq!((f.count, f.mass, f.w), (2, 4.0, 4.0));
+        let f = flow_rate(&times, m, 0.0, 0.5).unwrap();
+        assert_eq!((f.count, f.mass, f.w), (1, 2.0, 4.0));
+        let s = flow_series(&times, m, 0.0, 1.5, 0.5).unwrap();
+        let counts: Vec<i64> = s.iter().map(|i| i.count).collect();
+        assert_eq!(counts, vec![1, 1, -1]);
+        assert_eq!(s[2].w, -4.0);
+        let b = block_average(&times, m, 0.0, 1.5, 3).unwrap();
+        assert_eq!(b.w, 2.0 / 1.5);
+        // Uniform is Directed with every direction +1.
+        let all = [1i8; 5];
+        let d = Masses::Directed {
+            mass: 2.0,
+            direction: &all,
+        };
+        assert_eq!(
+            blocking_analysis(&times, d, 0.0, 2.0, 4, 4).unwrap(),
+            blocking_analysis(&times, Masses::Uniform(2.0), 0.0, 2.0, 4, 4).unwrap()
+        );
+        let bad = [1, -1, 0, 1, 1];
+        let e = flow_rate(
+            &times,
+            Masses::Directed {
+                mass: 2.0,
+                direction: &bad,
+            },
+            0.0,
+            1.0,
+        )
+        .unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "direction[2] = 0 is out of range (allowed: +1 (down) or -1 (up))"
+        );
+        let short = Masses::Directed {
+            mass: 2.0,
+            direction: &dirs[..2],
+        };
+        assert!(flow_rate(&times, short, 0.0, 1.0).is_err());
+        let massless = Masses::Directed {
+            mass: 0.0,
+            direction: &dirs,
+        };
+        assert!(flow_rate(&times, massless, 0.0, 1.0).is_err());
     }
 
     /// Poisson crossings at rate λ for T: W_true = m λ, SE_true = m √(λ/T). W within 4 SE of the

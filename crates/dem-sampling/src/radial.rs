@@ -8,10 +8,29 @@
 //! - φ(r) from prism columns: φ_k = (1/N_k) Σ_{columns with centre in bin k} φ_col, the plain mean
 //!   of the column fractions (columns have equal area, so this is the area-weighted mean over the
 //!   part of the annulus the columns sample), reported with N_k.
-//! - v(r) from crossings: v_k = (1/n_k) Σ v_z over the crossings with r in bin k, with the
-//!   standard error SE_k = s_k/√n_k (s_k the sample standard deviation, n − 1 denominator) and
-//!   n_k. Crossings are weighted per particle, i.e. this is the number-flux-weighted mean, which is
-//!   what "mean vertical velocity of the particles that cross the plane" means.
+//! - v(r) from crossings, each weighted by its direction d_i (+1 down, −1 up): with
+//!   u_i = −|v_z,i| the crossing's speed as a downward velocity (= v_z for a downward crossing),
+//!
+//!   ```text
+//!       v_k = Σ d_i u_i / Σ d_i = Σ v_z,i / N_k,    N_k = Σ d_i (net count: down − up),
+//!   ```
+//!
+//!   over the crossings with r in bin k (d_i u_i = v_z,i since sign(v_z,i) = −d_i). An upward
+//!   crossing cancels the downward one that brought the sphere below the plane: a sphere down at
+//!   speed a, back up at b and down again at c contributes −(a − b + c) once to the net count 1,
+//!   and when it flies ballistically above the plane in between (c = b) exactly −a, its first
+//!   passage. With every crossing downward this is the plain mean of v_z, the number-flux-weighted
+//!   mean, which is what "mean vertical velocity of the particles that cross the plane" means. Its
+//!   standard error is that of a ratio estimator (delta method), with e_i = v_z,i − v_k d_i,
+//!
+//!   ```text
+//!       SE_k² = n_k / (n_k − 1) · Σ e_i² / N_k²    (n_k crossings of either direction),
+//!   ```
+//!
+//!   which is s_k²/n_k (s_k the sample standard deviation, n − 1 denominator) when all are
+//!   downward. The sums are kept about a shift c (the first crossing's u), Σ e² =
+//!   Σ w² − 2 (v_k − c) Σ d w + (v_k − c)² n with w = v_z − c d, to avoid cancellation. A bin with
+//!   N_k ≤ 0 (no net downward flux) has no mean (NaN).
 //! - v(0): the pooled mean over the innermost `k` bins (r < r_k), [`VelocityProfile::central`];
 //!   for the paper's profile v0 √(1 − (r/R)²) sampled uniformly over the disk r < ρR, the pooled
 //!   mean is v0 · (2/3)(1 − (1 − ρ²)^{3/2})/ρ² ≈ v0 (1 − ρ²/4), a relative bias of about ρ²/4.
@@ -223,37 +242,99 @@ pub fn phi_profile(
 pub struct VelocityProfile {
     /// Bin edges (m).
     pub edges: Vec<f64>,
-    /// Mean vertical velocity per bin (m/s, negative downwards; NaN for an empty bin).
+    /// Direction-weighted mean vertical velocity per bin (m/s, negative downwards; NaN for a bin
+    /// without a net downward crossing), module doc.
     pub mean: Vec<f64>,
-    /// Standard error of the mean per bin (m/s; NaN with fewer than two crossings).
+    /// Standard error of the mean per bin (m/s; NaN with fewer than two crossings or no mean).
     pub se: Vec<f64>,
-    /// Crossings per bin.
-    pub count: Vec<usize>,
-    /// Crossings with r > R, not binned.
+    /// Net crossings per bin: down minus up.
+    pub count: Vec<i64>,
+    /// Crossings per bin, of either direction.
+    pub crossings: Vec<usize>,
+    /// Crossings with r > R (of either direction), not binned.
     pub outside: usize,
-    /// Per-bin running statistics, kept for [`VelocityProfile::central`].
-    stats: Vec<Welford>,
+    /// Per-bin sums, kept for [`VelocityProfile::central`], and their shift (m/s).
+    stats: Vec<DirectedSums>,
+    shift: f64,
 }
 
 /// A pooled estimate over the innermost bins.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CentralEstimate {
-    /// Pooled mean (m/s).
+    /// Pooled direction-weighted mean (m/s).
     pub mean: f64,
     /// Its standard error (m/s).
     pub se: f64,
-    /// Number of samples pooled.
-    pub count: usize,
+    /// Net crossings pooled: down minus up.
+    pub count: i64,
+    /// Crossings pooled, of either direction.
+    pub crossings: usize,
     /// Outer radius of the pooled region, r_k (m).
     pub r_max: f64,
 }
 
-/// v(r): mean of `vz` of `crossings` binned by their `r` (distance from the axis of the
-/// [`crate::crossing::OutletPlane`] that recorded them). Errors on a non-finite vz or r.
+/// Sums of a direction-weighted mean about the shift c (module doc): bins pool by adding them.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+struct DirectedSums {
+    /// Crossings of either direction.
+    n: usize,
+    /// Σ d (net count).
+    net: i64,
+    /// Σ w, Σ w², Σ d w with w = v_z − c d.
+    w: f64,
+    w2: f64,
+    dw: f64,
+}
+
+impl DirectedSums {
+    #[inline]
+    fn push(&mut self, vz: f64, d: i8, shift: f64) {
+        let d = d as f64;
+        let w = vz - shift * d;
+        self.n += 1;
+        self.net += d as i64;
+        self.w += w;
+        self.w2 += w * w;
+        self.dw += d * w;
+    }
+    fn add(&mut self, o: &DirectedSums) {
+        self.n += o.n;
+        self.net += o.net;
+        self.w += o.w;
+        self.w2 += o.w2;
+        self.dw += o.dw;
+    }
+    /// v − c = Σ w / N (Σ v_z = Σ w + c N), NaN unless N > 0.
+    fn offset(&self) -> f64 {
+        if self.net > 0 {
+            self.w / self.net as f64
+        } else {
+            f64::NAN
+        }
+    }
+    fn mean(&self, shift: f64) -> f64 {
+        self.offset() + shift
+    }
+    fn se(&self) -> f64 {
+        let m = self.offset();
+        if self.n < 2 || !m.is_finite() {
+            return f64::NAN;
+        }
+        let n = self.n as f64;
+        let ss = (self.w2 - 2.0 * m * self.dw + m * m * n).max(0.0);
+        (n / (n - 1.0) * ss).sqrt() / self.net as f64
+    }
+}
+
+/// v(r): the direction-weighted mean of `vz` of `crossings` (module doc) binned by their `r`
+/// (distance from the axis of the [`crate::crossing::OutletPlane`] that recorded them). Errors
+/// on a non-finite vz or r, or a direction other than ±1.
 pub fn velocity_profile(crossings: &[Crossing], bins: &RadialBins) -> Result<VelocityProfile> {
     let n = bins.nbins();
-    let mut stats = vec![Welford::default(); n];
+    let mut stats = vec![DirectedSums::default(); n];
     let mut outside = 0;
+    // The shift: the first crossing's speed as a downward velocity, u = d v_z.
+    let shift = crossings.first().map_or(0.0, |c| c.direction as f64 * c.vz);
     for (i, c) in crossings.iter().enumerate() {
         for (field, v) in [("crossings.vz", c.vz), ("crossings.r", c.r)] {
             if !v.is_finite() {
@@ -266,25 +347,36 @@ pub fn velocity_profile(crossings: &[Crossing], bins: &RadialBins) -> Result<Vel
                 });
             }
         }
+        if c.direction != 1 && c.direction != -1 {
+            return Err(SamplingError::ElementOutOfRange {
+                field: "crossings.direction",
+                index: i,
+                component: None,
+                value: c.direction as f64,
+                allowed: "+1 (down) or -1 (up)".into(),
+            });
+        }
         match bins.bin_of(c.r) {
-            Some(k) => stats[k].push(c.vz),
+            Some(k) => stats[k].push(c.vz, c.direction, shift),
             None => outside += 1,
         }
     }
     Ok(VelocityProfile {
         edges: bins.edges().to_vec(),
-        mean: stats.iter().map(Welford::mean).collect(),
-        se: stats.iter().map(Welford::se).collect(),
-        count: stats.iter().map(|s| s.n).collect(),
+        mean: stats.iter().map(|s| s.mean(shift)).collect(),
+        se: stats.iter().map(DirectedSums::se).collect(),
+        count: stats.iter().map(|s| s.net).collect(),
+        crossings: stats.iter().map(|s| s.n).collect(),
         outside,
+        shift,
         stats,
     })
 }
 
 impl VelocityProfile {
-    /// v(0) estimated as the pooled mean of all crossings in the innermost `k` bins (r < r_k),
-    /// with its standard error; `k = 1` uses the central bin only. The relative bias for the
-    /// paper's profile is ≈ (r_k/R)²/4 (module doc). Errors unless 1 ≤ k ≤ nbins.
+    /// v(0) estimated as the pooled direction-weighted mean of all crossings in the innermost `k`
+    /// bins (r < r_k), with its standard error; `k = 1` uses the central bin only. The relative
+    /// bias for the paper's profile is ≈ (r_k/R)²/4 (module doc). Errors unless 1 ≤ k ≤ nbins.
     pub fn central(&self, k: usize) -> Result<CentralEstimate> {
         let n = self.stats.len();
         if k == 0 || k > n {
@@ -294,22 +386,16 @@ impl VelocityProfile {
                 allowed: format!("1 ..= nbins = {n}"),
             });
         }
-        // Chan et al. parallel combination of the per-bin statistics.
-        let mut acc = Welford::default();
+        // The sums about one shift pool by addition.
+        let mut acc = DirectedSums::default();
         for s in &self.stats[..k] {
-            if s.n == 0 {
-                continue;
-            }
-            let nt = acc.n + s.n;
-            let d = s.mean - acc.mean;
-            acc.mean += d * s.n as f64 / nt as f64;
-            acc.m2 += s.m2 + d * d * (acc.n as f64 * s.n as f64) / nt as f64;
-            acc.n = nt;
+            acc.add(s);
         }
         Ok(CentralEstimate {
-            mean: acc.mean(),
+            mean: acc.mean(self.shift),
             se: acc.se(),
-            count: acc.n,
+            count: acc.net,
+            crossings: acc.n,
             r_max: self.edges[k],
         })
     }
@@ -488,13 +574,15 @@ mod tests {
                     vx: 0.0,
                     vy: 0.0,
                     vz: v(r) + sigma * rng.normal(),
+                    direction: 1,
                 }
             })
             .collect();
         for spacing in [BinSpacing::EqualWidth, BinSpacing::EqualArea] {
             let bins = RadialBins::new(big_r, 10, spacing).unwrap();
             let p = velocity_profile(&crossings, &bins).unwrap();
-            assert_eq!(p.count.iter().sum::<usize>(), n);
+            assert_eq!(p.count.iter().sum::<i64>(), n as i64);
+            assert_eq!(p.crossings.iter().sum::<usize>(), n);
             assert_eq!(p.outside, 0);
             let e = bins.edges();
             for k in 0..10 {
@@ -539,6 +627,7 @@ mod tests {
             vx: 0.0,
             vy: 0.0,
             vz,
+            direction: -vz.signum() as i8,
         };
         let p = velocity_profile(
             &[mk(0.1, -1.0), mk(0.2, -3.0), mk(0.9, -2.0), mk(1.5, -1.0)],
@@ -556,6 +645,102 @@ mod tests {
         assert!((c.se - (1.0f64 / 3.0).sqrt()).abs() < 1e-15); // sd = 1
         let e = velocity_profile(&[mk(f64::NAN, -1.0)], &bins).unwrap_err();
         assert!(e.to_string().starts_with("crossings.r[0] = NaN"));
+    }
+
+    /// A sphere down at 1 m/s, back up at 0.4 m/s and down again at 0.4 m/s (ballistic above the
+    /// plane) in the same bin counts once, at its first speed: the re-crossing pair cancels in the
+    /// net count and in the velocity sum (exact: small binary fractions). A bin holding only an
+    /// upward crossing has no mean.
+    #[test]
+    fn recrossing_cancels_in_the_profile() {
+        let bins = RadialBins::equal_width(1.0, 2).unwrap();
+        let mk = |r: f64, vz: f64| Crossing {
+            time: 0.0,
+            id: 0,
+            x: r,
+            y: 0.0,
+            r,
+            vx: 0.0,
+            vy: 0.0,
+            vz,
+            direction: -vz.signum() as i8,
+        };
+        let p = velocity_profile(
+            &[
+                mk(0.1, -1.0),
+                mk(0.2, -2.0),
+                mk(0.1, 0.375),
+                mk(0.1, -0.375),
+                mk(0.7, 0.5),
+            ],
+            &bins,
+        )
+        .unwrap();
+        assert_eq!(p.count, vec![2, -1]);
+        assert_eq!(p.crossings, vec![4, 1]);
+        assert_eq!(p.mean[0], -1.5); // (−1 − 2 + 0.375 − 0.375) / 2
+        assert!(p.mean[1].is_nan() && p.se[1].is_nan());
+        // Σ e² = Σ (v_z − v d)² = 0.25 + 0.25 + (0.375 − 1.5)² + (−0.375 + 1.5)² = 3.03125,
+        // SE² = 4/3 · 3.03125 / 2².
+        assert!((p.se[0] - (4.0 / 3.0 * 3.03125 / 4.0f64).sqrt()).abs() < 1e-15);
+        // Without the re-crossing pair the bin is the plain mean −1.5 of −1 and −2.
+        let q = velocity_profile(&[mk(0.1, -1.0), mk(0.2, -2.0)], &bins).unwrap();
+        assert_eq!((q.mean[0], q.count[0]), (p.mean[0], p.count[0]));
+        let c = p.central(2).unwrap();
+        assert_eq!((c.count, c.crossings), (1, 5));
+        assert_eq!(c.mean, -2.5); // (−3 + 0.375 − 0.375 + 0.5) / 1
+        let mut bad = mk(0.1, -1.0);
+        bad.direction = 0;
+        let e = velocity_profile(&[bad], &bins).unwrap_err();
+        assert!(
+            e.to_string().starts_with("crossings.direction[0] = 0"),
+            "{e}"
+        );
+    }
+
+    /// The ratio-estimator SE is the sampling scatter of the direction-weighted mean: 400
+    /// independent bins of 500 crossings, 10 % of them upward (v_z = 0.3 ± 0.1 m/s) and the rest
+    /// downward (v_z = −1 ± 0.2 m/s). The standard deviation of the 400 means must match the
+    /// root-mean-square of their SEs within 15 %: an SD estimated from M = 400 values has a
+    /// relative error of 1/√(2M) = 3.5 %, so 15 % is over 4σ (the delta method's O(1/n) bias is
+    /// far below that at n = 500).
+    #[test]
+    fn directed_se_matches_the_scatter() {
+        let bins = RadialBins::equal_width(1.0, 1).unwrap();
+        let mut rng = SplitMix64::new(0x5eed_0002);
+        let (mut means, mut se2) = (Vec::new(), 0.0);
+        for _ in 0..400 {
+            let c: Vec<Crossing> = (0..500)
+                .map(|i| {
+                    let up = rng.next_f64() < 0.1;
+                    let vz = if up {
+                        0.3 + 0.1 * rng.normal()
+                    } else {
+                        -1.0 + 0.2 * rng.normal()
+                    };
+                    Crossing {
+                        time: i as f64,
+                        id: 0,
+                        x: 0.5,
+                        y: 0.0,
+                        r: 0.5,
+                        vx: 0.0,
+                        vy: 0.0,
+                        vz,
+                        direction: if up { -1 } else { 1 },
+                    }
+                })
+                .collect();
+            let p = velocity_profile(&c, &bins).unwrap();
+            means.push(p.mean[0]);
+            se2 += p.se[0] * p.se[0];
+        }
+        let m = means.iter().sum::<f64>() / 400.0;
+        let sd = (means.iter().map(|v| (v - m).powi(2)).sum::<f64>() / 399.0).sqrt();
+        let rms = (se2 / 400.0).sqrt();
+        assert!((sd / rms - 1.0).abs() < 0.15, "scatter {sd} vs SE {rms}");
+        // The expectation: (0.9·(−1) + 0.1·0.3) / (0.9 − 0.1) = −1.0875, within 4 SE of the mean.
+        assert!((m + 1.0875).abs() < 4.0 * rms / 20.0, "{m}");
     }
 
     #[test]

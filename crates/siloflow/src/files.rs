@@ -462,7 +462,7 @@ mod tests {
         let meta = builder.metadata();
         assert_eq!(meta.num_row_groups(), 1);
         let rg = meta.row_group(0);
-        assert_eq!(rg.num_columns(), 8);
+        assert_eq!(rg.num_columns(), 9);
         for c in rg.columns() {
             assert_eq!(c.compression(), Compression::SNAPPY);
         }

@@ -19,7 +19,7 @@
 
 use std::sync::Arc;
 
-use arrow::array::{ArrayRef, Float64Array, Int64Array, UInt32Array, UInt64Array};
+use arrow::array::{ArrayRef, Float64Array, Int64Array, Int8Array, UInt32Array, UInt64Array};
 use arrow::datatypes::{DataType, Field, Schema, SchemaRef};
 use arrow::error::ArrowError;
 use arrow::record_batch::RecordBatch;
@@ -119,8 +119,8 @@ fn edge_cols(edges: &[f64]) -> [ArrayRef; 3] {
 // crossings
 // ---------------------------------------------------------------------------------------------
 
-/// Schema of the `crossings` table: one row per downward crossing of the outlet plane z = z0
-/// (SPEC §2 step 4, "velocity").
+/// Schema of the `crossings` table: one row per crossing of the outlet plane z = z0, downward or
+/// upward (SPEC §2 step 4, "velocity"); the net count (down minus up) is the sum of `direction`.
 ///
 /// | column | type | unit | meaning |
 /// |---|---|---|---|
@@ -128,7 +128,8 @@ fn edge_cols(edges: &[f64]) -> [ArrayRef; 3] {
 /// | `id` | u32 | 1 | particle id |
 /// | `x`, `y` | f64 | m | position in the plane at the crossing instant |
 /// | `r` | f64 | m | distance from the outlet axis |
-/// | `vx`, `vy`, `vz` | f64 | m/s | velocity at the crossing instant (`vz` < 0) |
+/// | `vx`, `vy`, `vz` | f64 | m/s | velocity at the crossing instant (`vz` < 0 down, > 0 up) |
+/// | `direction` | i8 | 1 | +1 downward crossing, −1 upward crossing |
 pub fn crossings_schema() -> SchemaRef {
     Arc::new(Schema::new(vec![
         f64_field("time", "s"),
@@ -139,6 +140,7 @@ pub fn crossings_schema() -> SchemaRef {
         f64_field("vx", "m/s"),
         f64_field("vy", "m/s"),
         f64_field("vz", "m/s"),
+        field("direction", DataType::Int8, "1"),
     ]))
 }
 
@@ -170,6 +172,9 @@ pub fn crossings_batch(crossings: &[Crossing]) -> Result<RecordBatch, ArrowError
             col(|c| c.vx),
             col(|c| c.vy),
             col(|c| c.vz),
+            Arc::new(Int8Array::from_iter_values(
+                crossings.iter().map(|c| c.direction),
+            )),
         ],
     )
 }
@@ -279,36 +284,27 @@ pub fn packing_batch(snapshots: &[PackingSnapshot]) -> Result<RecordBatch, Arrow
 /// |---|---|---|---|
 /// | `t_start` | f64 | s | interval start |
 /// | `t_end` | f64 | s | interval end (excluded) |
-/// | `count` | u64 | 1 | crossings in [t_start, t_end) |
-/// | `w` | f64 | kg/s | mass flow rate over the interval |
+/// | `count` | i64 | 1 | net crossings in [t_start, t_end): down minus up |
+/// | `w` | f64 | kg/s | net mass flow rate over the interval |
 pub fn flow_schema() -> SchemaRef {
     Arc::new(Schema::new(vec![
         f64_field("t_start", "s"),
         f64_field("t_end", "s"),
-        field("count", DataType::UInt64, "1"),
+        field("count", DataType::Int64, "1"),
         f64_field("w", "kg/s"),
     ]))
 }
 
 /// Builds the `flow` table ([`flow_schema`]) from a flow series.
 pub fn flow_batch(intervals: &[FlowInterval]) -> Result<RecordBatch, ArrowError> {
-    let count = intervals
-        .iter()
-        .map(|f| {
-            u64::try_from(f.count).map_err(|_| {
-                invalid(format!(
-                    "flow: column `count` value {} does not fit in u64",
-                    f.count
-                ))
-            })
-        })
-        .collect::<Result<Vec<u64>, ArrowError>>()?;
     RecordBatch::try_new(
         flow_schema(),
         vec![
             f64_col(intervals.iter().map(|f| f.t_start)),
             f64_col(intervals.iter().map(|f| f.t_end)),
-            u64_col(count),
+            Arc::new(Int64Array::from_iter_values(
+                intervals.iter().map(|f| f.count),
+            )),
             f64_col(intervals.iter().map(|f| f.w)),
         ],
     )
@@ -323,12 +319,13 @@ pub fn flow_batch(intervals: &[FlowInterval]) -> Result<RecordBatch, ArrowError>
 pub struct Profiles {
     /// Radial bin edges (m), strictly increasing, nbins + 1 entries.
     pub edges: Vec<f64>,
-    /// Mean vertical velocity per bin (m/s; negative downwards, as measured), nbins entries.
+    /// Direction-weighted mean vertical velocity per bin (m/s; negative downwards, as measured),
+    /// nbins entries.
     pub v_mean: Vec<f64>,
     /// Standard error of `v_mean` (m/s), nbins entries.
     pub v_se: Vec<f64>,
-    /// Crossings averaged per bin, nbins entries.
-    pub v_count: Vec<u64>,
+    /// Net crossings per bin (down minus up), nbins entries.
+    pub v_count: Vec<i64>,
     /// Mean volume fraction per bin (1), nbins entries.
     pub phi_mean: Vec<f64>,
     /// Standard error of `phi_mean` (1), nbins entries.
@@ -344,9 +341,9 @@ pub struct Profiles {
 /// | `bin` | u32 | 1 | radial bin index |
 /// | `r_lo`, `r_hi` | f64 | m | bin edges |
 /// | `r_mid` | f64 | m | bin midpoint (r_lo + r_hi) / 2 |
-/// | `v_mean` | f64 | m/s | mean vertical velocity (negative downwards, as measured) |
+/// | `v_mean` | f64 | m/s | mean vertical velocity, each crossing weighted by its direction (negative downwards, as measured) |
 /// | `v_se` | f64 | m/s | standard error of `v_mean` |
-/// | `v_count` | u64 | 1 | crossings averaged |
+/// | `v_count` | i64 | 1 | net crossings in the bin: down minus up |
 /// | `phi_mean` | f64 | 1 | mean volume fraction |
 /// | `phi_se` | f64 | 1 | standard error of `phi_mean` |
 /// | `phi_snapshots` | u64 | 1 | snapshots averaged |
@@ -358,7 +355,7 @@ pub fn profiles_schema() -> SchemaRef {
         f64_field("r_mid", "m"),
         f64_field("v_mean", "m/s"),
         f64_field("v_se", "m/s"),
-        field("v_count", DataType::UInt64, "1"),
+        field("v_count", DataType::Int64, "1"),
         f64_field("phi_mean", "1"),
         f64_field("phi_se", "1"),
         field("phi_snapshots", DataType::UInt64, "1"),
@@ -393,7 +390,7 @@ pub fn profiles_batch(p: &Profiles) -> Result<RecordBatch, ArrowError> {
             r_mid,
             Arc::new(Float64Array::from(p.v_mean.clone())),
             Arc::new(Float64Array::from(p.v_se.clone())),
-            u64_col(p.v_count.clone()),
+            Arc::new(Int64Array::from(p.v_count.clone())),
             Arc::new(Float64Array::from(p.phi_mean.clone())),
             Arc::new(Float64Array::from(p.phi_se.clone())),
             u64_col(p.phi_snapshots.clone()),
@@ -655,6 +652,15 @@ pub(crate) mod tests {
             .values()
             .to_vec()
     }
+    fn i64s(b: &RecordBatch, name: &str) -> Vec<i64> {
+        b.column_by_name(name)
+            .unwrap()
+            .as_any()
+            .downcast_ref::<Int64Array>()
+            .unwrap_or_else(|| panic!("column {name} is not i64"))
+            .values()
+            .to_vec()
+    }
     fn u64s(b: &RecordBatch, name: &str) -> Vec<u64> {
         b.column_by_name(name)
             .unwrap()
@@ -691,7 +697,8 @@ pub(crate) mod tests {
                 r: 0.003 * k as f64,
                 vx: 0.1,
                 vy: -0.1,
-                vz: -1.0 - k as f64,
+                vz: if k == 1 { 0.5 } else { -1.0 - k as f64 },
+                direction: if k == 1 { -1 } else { 1 },
             })
             .collect()
     }
@@ -724,6 +731,16 @@ pub(crate) mod tests {
         assert_eq!(u32s(&b, "id"), vec![10, 11, 12]);
         assert_eq!(f64s(&b, "time"), vec![1.0, 1.5, 2.0]);
         assert_eq!(f64s(&b, "vz")[2], -3.0);
+        let dirs = b
+            .column_by_name("direction")
+            .unwrap()
+            .as_any()
+            .downcast_ref::<Int8Array>()
+            .unwrap()
+            .values()
+            .to_vec();
+        assert_eq!(dirs, vec![1, -1, 1]);
+        assert_eq!(unit(&b.schema(), "direction"), "1");
         assert_eq!(f64s(&b, "y")[1], -0.002);
         assert_eq!(unit(&b.schema(), "vz"), "m/s");
         assert_eq!(unit(&b.schema(), "time"), "s");
@@ -815,8 +832,8 @@ pub(crate) mod tests {
             FlowInterval {
                 t_start: 2.5,
                 t_end: 3.0,
-                count: 118,
-                w: 0.0123,
+                count: -1,
+                w: -0.0001,
             },
         ]
     }
@@ -826,9 +843,9 @@ pub(crate) mod tests {
         let b = flow_batch(&sample_flow()).unwrap();
         assert_eq!(b.schema(), flow_schema());
         assert_eq!(b.num_rows(), 2);
-        assert_eq!(u64s(&b, "count"), vec![120, 118]);
+        assert_eq!(i64s(&b, "count"), vec![120, -1]);
         assert_eq!(f64s(&b, "t_end"), vec![2.5, 3.0]);
-        assert_eq!(f64s(&b, "w")[1], 0.0123);
+        assert_eq!(f64s(&b, "w")[1], -0.0001);
         assert_eq!(unit(&b.schema(), "w"), "kg/s");
     }
 
@@ -854,7 +871,7 @@ pub(crate) mod tests {
         assert_eq!(f64s(&b, "r_hi"), vec![0.1, 0.2, 0.4]);
         assert!((f64s(&b, "r_mid")[2] - 0.3).abs() < 1e-15);
         assert_eq!(f64s(&b, "v_mean"), vec![-1.0, -0.9, -0.5]);
-        assert_eq!(u64s(&b, "v_count"), vec![100, 200, 300]);
+        assert_eq!(i64s(&b, "v_count"), vec![100, 200, 300]);
         assert_eq!(f64s(&b, "phi_se")[1], 0.002);
         assert_eq!(u64s(&b, "phi_snapshots"), vec![20, 20, 21]);
         assert_eq!(unit(&b.schema(), "v_se"), "m/s");
@@ -1096,7 +1113,7 @@ pub(crate) mod tests {
         assert_eq!(lines[0], "| column | type | unit |");
         assert_eq!(lines[1], "|---|---|---|");
         assert_eq!(lines[2], "| `t_start` | float64 | s |");
-        assert_eq!(lines[4], "| `count` | uint64 | 1 |");
+        assert_eq!(lines[4], "| `count` | int64 | 1 |");
         assert_eq!(lines[5], "| `w` | float64 | kg/s |");
         assert_eq!(lines.len(), 6);
         let md = schema_markdown(&contacts_schema());

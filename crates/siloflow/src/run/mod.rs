@@ -8,7 +8,8 @@
 //! 3. **Transient**: every sphere that falls `discharge.reinsert_below` under the plate is
 //!    re-inserted onto the free surface ([`reinsert`]); the phase ends at the first check at which
 //!    the flow so far is steady ([`stop`]), or at `discharge.transient`.
-//! 4. **Sampling**: crossings of z = 0 at their exact instant and packing snapshots in the prism;
+//! 4. **Sampling**: crossings of z = 0 at their exact instant, downward and upward (W and v(r)
+//!    are net: down minus up), and packing snapshots in the prism;
 //!    ends when W's relative SE reaches `sampling.target_relative_se` with enough snapshots, or at
 //!    `discharge.duration`. `discharge.fixed_windows` makes both windows fixed.
 //! 5. **Summary** ([`summary`]): v(r), φ(r), W ± SE, W from the profiles, the tables and `run.json`,
@@ -89,13 +90,59 @@ pub enum Phase {
     Done,
 }
 
-/// One recorded crossing (serialisable twin of [`ds::Crossing`]).
+/// One recorded crossing (serialisable twin of [`ds::Crossing`]): time (s), id, x, y, r (m),
+/// vx, vy, vz (m/s), direction (+1 down, −1 up).
+///
+/// Stored in the checkpoint's JSON as a 9-element array. A checkpoint of an older siloflow has
+/// 8-element arrays (downward crossings only) and reads as direction +1, which is what those
+/// crossings were; a discharge checkpointed that way is still refused on resume
+/// ([`DriverState::net_crossings`]), since its upward crossings before the checkpoint were never
+/// recorded.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-struct CrossingRec(f64, u32, f64, f64, f64, f64, f64, f64);
+#[serde(from = "CrossingWire")]
+struct CrossingRec(f64, u32, f64, f64, f64, f64, f64, f64, i8);
+
+/// The layouts a [`CrossingRec`] is read from.
+#[derive(Deserialize)]
+#[serde(untagged)]
+enum CrossingWire {
+    Directed(f64, u32, f64, f64, f64, f64, f64, f64, i8),
+    DownOnly(f64, u32, f64, f64, f64, f64, f64, f64),
+}
+
+impl From<CrossingWire> for CrossingRec {
+    fn from(w: CrossingWire) -> Self {
+        match w {
+            CrossingWire::Directed(t, id, x, y, r, vx, vy, vz, d) => {
+                CrossingRec(t, id, x, y, r, vx, vy, vz, d)
+            }
+            CrossingWire::DownOnly(t, id, x, y, r, vx, vy, vz) => {
+                CrossingRec(t, id, x, y, r, vx, vy, vz, ds::DOWN)
+            }
+        }
+    }
+}
+
+impl CrossingRec {
+    /// Whether this is a downward crossing.
+    fn is_down(&self) -> bool {
+        self.8 == ds::DOWN
+    }
+}
 
 impl From<&ds::Crossing> for CrossingRec {
     fn from(c: &ds::Crossing) -> Self {
-        CrossingRec(c.time, c.id as u32, c.x, c.y, c.r, c.vx, c.vy, c.vz)
+        CrossingRec(
+            c.time,
+            c.id as u32,
+            c.x,
+            c.y,
+            c.r,
+            c.vx,
+            c.vy,
+            c.vz,
+            c.direction,
+        )
     }
 }
 
@@ -110,8 +157,14 @@ impl From<&CrossingRec> for ds::Crossing {
             vx: c.5,
             vy: c.6,
             vz: c.7,
+            direction: c.8,
         }
     }
+}
+
+/// The times (s) and directions (+1 down, −1 up) of `crossings`, for the net flow rates.
+fn times_and_directions(crossings: &[CrossingRec]) -> (Vec<f64>, Vec<i8>) {
+    crossings.iter().map(|c| (c.0, c.8)).unzip()
 }
 
 /// One packing snapshot (serialisable).
@@ -204,6 +257,10 @@ struct DriverState {
     timing: Timing,
     /// The settled state this run was opened from (`--from`), if any.
     from: Option<PathBuf>,
+    /// Whether `crossings` holds the upward crossings too (false in a checkpoint of a siloflow
+    /// that recorded downward crossings only; such a discharge is not resumed).
+    #[serde(default)]
+    net_crossings: bool,
 }
 
 /// A run error: bad input (exit code 2) or a failure while running.
@@ -359,6 +416,7 @@ impl DriverState {
             fill_particle_steps: 0.0,
             from: None,
             timing: Timing::default(),
+            net_crossings: true,
         }
     }
 }
@@ -394,6 +452,12 @@ fn start(
                 opts.out.display(),
                 if st.fill_only { "fill" } else { "run" },
                 if st.fill_only { "fill" } else { "run" }
+            )));
+        }
+        if !st.net_crossings && matches!(st.phase, Phase::Transient | Phase::Sampling) {
+            return Err(RunError::Input(format!(
+                "cannot resume {}: its discharge was checkpointed by a siloflow that recorded downward crossings only, and the flow rate is now counted net (down minus up); finish it with the version that wrote it, or start it anew (siloflow run --from its settled state)",
+                opts.out.display()
             )));
         }
         let sim = Simulation::from_state(engine_config(scene, st.phase), threads, &engine)?;
@@ -661,7 +725,7 @@ impl<'a> Driver<'a> {
             && !self.st.fill_only
         {
             let t0 = self.st.t_sample;
-            if !self.st.crossings.iter().any(|c| c.0 >= t0) {
+            if !self.st.crossings.iter().any(|c| c.0 >= t0 && c.is_down()) {
                 let msg = format!(
                     "clogged: no sphere left through the outlet during the sampling window (t = {t0:.3} s to {:.3} s)",
                     self.sim.time()
@@ -902,7 +966,14 @@ impl<'a> Driver<'a> {
         let dt = self.sim.config().dt;
         let st = &mut self.st;
         let has_outlet = scene.outlet.radius > 0.0;
-        let last = st.crossings.last().map_or(st.t_open, |c| c.0);
+        // A sphere left through the outlet at a downward crossing (one bouncing back up and down
+        // at the plane does not keep a clogged outlet open).
+        let last = st
+            .crossings
+            .iter()
+            .rev()
+            .find(|c| c.is_down())
+            .map_or(st.t_open, |c| c.0);
         if has_outlet && now - last > 1.0 && now - st.t_open > 1.0 {
             let msg = format!(
                 "clogged: no sphere left through the outlet between t = {last:.3} s and t = {now:.3} s"
@@ -1041,7 +1112,8 @@ impl<'a> Driver<'a> {
             .material()
             .sphere_mass(scene.particles.radius);
         let w = if self.st.t_open.is_finite() && now > self.st.t_open {
-            self.st.crossings.len() as f64 * mass / (now - self.st.t_open)
+            let net: i64 = self.st.crossings.iter().map(|c| c.8 as i64).sum();
+            net as f64 * mass / (now - self.st.t_open)
         } else {
             0.0
         };
@@ -1145,4 +1217,31 @@ fn write_particles(path: &Path, sim: &Simulation) -> Result<(), RunError> {
     .map_err(arrow_err)?;
     files::write_parquet(path, &batch)?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A crossing is stored as a 9-element array; the 8-element one of an older checkpoint
+    /// (downward crossings only) reads as a downward crossing; anything else is refused. The
+    /// values round-trip bit for bit (the JSON keeps every f64).
+    #[test]
+    fn crossing_records_read_both_layouts() {
+        let c = CrossingRec(1.25, 7, 0.1, -0.2, 0.3, 0.4, -0.5, 0.6, ds::UP);
+        let text = serde_json::to_string(&c).unwrap();
+        assert_eq!(text, "[1.25,7,0.1,-0.2,0.3,0.4,-0.5,0.6,-1]");
+        assert_eq!(serde_json::from_str::<CrossingRec>(&text).unwrap(), c);
+        let old: CrossingRec = serde_json::from_str("[1.25,7,0.1,-0.2,0.3,0.4,-0.5,-0.6]").unwrap();
+        assert_eq!(
+            old,
+            CrossingRec(1.25, 7, 0.1, -0.2, 0.3, 0.4, -0.5, -0.6, ds::DOWN)
+        );
+        assert!(serde_json::from_str::<CrossingRec>("[1.25,7,0.1]").is_err());
+        let d: ds::Crossing = (&c).into();
+        assert_eq!((d.direction, d.vz), (ds::UP, 0.6));
+        assert_eq!(CrossingRec::from(&d), c);
+        let (t, dir) = times_and_directions(&[c, old]);
+        assert_eq!((t, dir), (vec![1.25, 1.25], vec![ds::UP, ds::DOWN]));
+    }
 }

@@ -1,8 +1,8 @@
 //! The per-step work of the discharge, done inside the engine loop
 //! ([`dem_core::Simulation::step_observed`]) rather than by returning to the driver every step:
 //!
-//! * before each step, the downward crossings of the outlet plane the step will make, from the
-//!   start-of-step state (velocity Verlet moves each centre along exactly that parabola);
+//! * before each step, the crossings of the outlet plane the step will make, downward and upward,
+//!   from the start-of-step state (velocity Verlet moves each centre along exactly that parabola);
 //! * after each step, the spheres that have fallen `discharge.reinsert_below` under the plate,
 //!   re-inserted onto the free surface ([`super::reinsert`]), with the energy that puts in booked
 //!   for the guard.
@@ -92,11 +92,16 @@ impl StepObserver for Discharge<'_> {
     }
 }
 
-/// Finds the downward crossings of the outlet plane that the coming step (from `time`, of
-/// length `dt`) will make, from the start-of-step state (position, velocity, and the
-/// acceleration of the forces now acting: velocity Verlet moves each centre along exactly that
-/// parabola), and hands each to `found`. A cheap test skips every sphere that cannot reach the
-/// plane within the step. Spheres of one mass (`inv_mass`, 1/kg).
+/// Finds the crossings of the outlet plane that the coming step (from `time`, of length `dt`)
+/// will make, downward and upward ([`ds::crossings_in_step`]), from the start-of-step state
+/// (position, velocity, and the acceleration of the forces now acting: velocity Verlet moves each
+/// centre along exactly that parabola), and hands each to `found`, in time order per sphere.
+///
+/// A cheap test skips every sphere that cannot change side within the step: with h = z − z0,
+/// z(s) − z0 = h + v s + ½ a s² lies in [h + dt·min(v, 0) + ½dt²·min(a, 0),
+/// h + dt·max(v, 0) + ½dt²·max(a, 0)] for s ∈ [0, dt], so a sphere above (h > 0) whose lower bound
+/// is > 0 stays above, and one at or below (h ≤ 0) whose upper bound is ≤ 0 stays at or below.
+/// Spheres of one mass (`inv_mass`, 1/kg).
 pub fn step_crossings(
     p: &Particles,
     time: f64,
@@ -110,14 +115,16 @@ pub fn step_crossings(
     for k in 0..p.len() {
         let (x, v) = (p.pos[k], p.vel[k]);
         let h = x.z - z0;
-        if h < 0.0 {
-            continue;
-        }
         let a = p.force[k] * inv_mass;
-        if h + dt * v.z.min(0.0) + 0.5 * dt * dt * a.z.min(0.0) > 0.0 {
+        let stays = if h > 0.0 {
+            h + dt * v.z.min(0.0) + 0.5 * dt * dt * a.z.min(0.0) > 0.0
+        } else {
+            h + dt * v.z.max(0.0) + 0.5 * dt * dt * a.z.max(0.0) <= 0.0
+        };
+        if stays {
             continue;
         }
-        if let Some(c) = ds::crossing_in_step(
+        for c in ds::crossings_in_step(
             plane,
             &step,
             p.id[k] as u64,

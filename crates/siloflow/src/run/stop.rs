@@ -10,9 +10,11 @@
 //!   the window so far) is at or below `sampling.target_relative_se`; `discharge.duration`
 //!   bounds it.
 //!
-//! With `discharge.fixed_windows` both phases last exactly their given lengths.
+//! W, the flow series and the blocking analysis are net (each crossing's mass weighted by its
+//! direction, down minus up), as in the summary. With `discharge.fixed_windows` both phases last
+//! exactly their given lengths.
 
-use super::{CrossingRec, RunError};
+use super::{times_and_directions, CrossingRec, RunError};
 use crate::scene::Scene;
 use dem_sampling as ds;
 
@@ -35,10 +37,14 @@ pub fn transient_end(
     let fi = scene.sampling.flow_interval;
     let criteria = ds::SteadyCriteria::default();
     if now - t_open >= criteria.min_intervals as f64 * fi - 0.5 * dt {
-        let times: Vec<f64> = crossings.iter().map(|c| c.0).collect();
+        let (times, direction) = times_and_directions(crossings);
+        let net = ds::Masses::Directed {
+            mass,
+            direction: &direction,
+        };
         // Whole intervals only: the last one ends at (or just before) now.
         let span = ((now - t_open) / fi + 1e-6).floor() * fi;
-        let series = ds::flow_series(&times, ds::Masses::Uniform(mass), t_open, t_open + span, fi)?;
+        let series = ds::flow_series(&times, net, t_open, t_open + span, fi)?;
         if series.len() >= criteria.min_intervals {
             if let Ok(s) = ds::steady_state(&series, &criteria) {
                 if s.steady {
@@ -76,15 +82,18 @@ pub fn sampling_end(
         return Ok(at_bound.then(|| format!("fixed window: discharge.duration = {} s", d.duration)));
     }
     if s.target_relative_se > 0.0 && snapshots >= s.min_configurations as usize {
-        let times: Vec<f64> = crossings
+        let in_window: Vec<CrossingRec> = crossings
             .iter()
-            .map(|c| c.0)
-            .filter(|&t| t >= t_sample && t < now)
+            .filter(|c| c.0 >= t_sample && c.0 < now)
+            .copied()
             .collect();
+        let (times, direction) = times_and_directions(&in_window);
         if times.len() >= 64 {
-            if let Ok(b) =
-                ds::blocking_analysis(&times, ds::Masses::Uniform(mass), t_sample, now, 64, 4)
-            {
+            let net = ds::Masses::Directed {
+                mass,
+                direction: &direction,
+            };
+            if let Ok(b) = ds::blocking_analysis(&times, net, t_sample, now, 64, 4) {
                 let rel = b.se / b.w;
                 if rel <= s.target_relative_se {
                     return Ok(Some(format!(

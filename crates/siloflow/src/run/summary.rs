@@ -1,7 +1,15 @@
 //! The end of a run: v(r), φ(r), W ± SE (blocking analysis), W from the profiles and the
 //! steady-state check of the flow series over the sampling window; the tables and `run.json`.
+//!
+//! W, the flow series, the per-bin counts and v(r) are net: each crossing weighted by its
+//! direction (+1 down, −1 up), so a sphere that bounces back above the outlet plane and falls
+//! through again counts once. `run.json` also gives the downward-only W (what counting the
+//! downward crossings alone would give) and the number of upward crossings beside it.
 
-use super::{arrow_err, nan_as_json as nan_to_null, DriverState, RunError, SnapshotRec};
+use super::{
+    arrow_err, nan_as_json as nan_to_null, times_and_directions, CrossingRec, DriverState,
+    RunError, SnapshotRec,
+};
 use crate::files;
 use crate::scene::Scene;
 use crate::tables::{self, PackingSnapshot, Profiles};
@@ -104,22 +112,35 @@ pub fn finish(scene: &Scene, f: &Finished<'_>, out: &Path) -> Result<serde_json:
     } else {
         now
     };
-    let window: Vec<ds::Crossing> = crossings
+    let in_window: Vec<CrossingRec> = st
+        .crossings
         .iter()
-        .filter(|c| c.time >= t_sample && c.time < t_end)
+        .filter(|c| c.0 >= t_sample && c.0 < t_end)
         .copied()
         .collect();
-    let times: Vec<f64> = window.iter().map(|c| c.time).collect();
-    let all_times: Vec<f64> = crossings.iter().map(|c| c.time).collect();
-    // Flow rate over the window, with a blocking-analysis standard error.
+    let window: Vec<ds::Crossing> = in_window.iter().map(Into::into).collect();
+    let (times, direction) = times_and_directions(&in_window);
+    let net = ds::Masses::Directed {
+        mass,
+        direction: &direction,
+    };
+    let upward = window.iter().filter(|c| c.direction == ds::UP).count();
+    let (all_times, all_directions) = times_and_directions(&st.crossings);
+    // Net flow rate over the window, with a blocking-analysis standard error; and the rate the
+    // downward crossings alone would give.
     let (mut w, mut w_se, mut block_len) = (f64::NAN, f64::NAN, f64::NAN);
+    let mut w_down = f64::NAN;
     if opened && t_sample.is_finite() && t_end > t_sample {
-        let simple = ds::flow_rate(&times, ds::Masses::Uniform(mass), t_sample, t_end)?;
+        let simple = ds::flow_rate(&times, net, t_sample, t_end)?;
         w = simple.w;
+        let down: Vec<f64> = in_window
+            .iter()
+            .filter(|c| c.is_down())
+            .map(|c| c.0)
+            .collect();
+        w_down = ds::flow_rate(&down, ds::Masses::Uniform(mass), t_sample, t_end)?.w;
         if times.len() >= 64 {
-            if let Ok(b) =
-                ds::blocking_analysis(&times, ds::Masses::Uniform(mass), t_sample, t_end, 64, 4)
-            {
+            if let Ok(b) = ds::blocking_analysis(&times, net, t_sample, t_end, 64, 4) {
                 w = b.w;
                 w_se = b.se;
                 block_len = b.block_len;
@@ -132,7 +153,10 @@ pub fn finish(scene: &Scene, f: &Finished<'_>, out: &Path) -> Result<serde_json:
     if opened && now - st.t_open >= scene.sampling.flow_interval {
         flow = ds::flow_series(
             &all_times,
-            ds::Masses::Uniform(mass),
+            ds::Masses::Directed {
+                mass,
+                direction: &all_directions,
+            },
             st.t_open,
             now,
             scene.sampling.flow_interval,
@@ -159,11 +183,11 @@ pub fn finish(scene: &Scene, f: &Finished<'_>, out: &Path) -> Result<serde_json:
     if let Some(bins) = &sampler_bins(scene)? {
         let nb = bins.nbins();
         let vp = ds::velocity_profile(&window, bins)?;
-        // v(0): the innermost bins holding at least 50 crossings (at most a quarter of R, where
+        // v(0): the innermost bins holding at least 50 net crossings (at most a quarter of R, where
         // √(1 − (r/R)²) stays within 1.6 % of 1).
         let kmax = (nb / 4).max(1);
         let mut k = 1;
-        while k < kmax && vp.count[..k].iter().sum::<usize>() < 50 {
+        while k < kmax && vp.count[..k].iter().sum::<i64>() < 50 {
             k += 1;
         }
         if let Ok(c) = vp.central(k) {
@@ -201,7 +225,7 @@ pub fn finish(scene: &Scene, f: &Finished<'_>, out: &Path) -> Result<serde_json:
             edges: bins.edges().to_vec(),
             v_mean: vp.mean.clone(),
             v_se: vp.se.clone(),
-            v_count: vp.count.iter().map(|&c| c as u64).collect(),
+            v_count: vp.count.clone(),
             phi_mean: pm,
             phi_se: pse,
             phi_snapshots: pc.iter().map(|&c| c as u64).collect(),
@@ -280,12 +304,16 @@ pub fn finish(scene: &Scene, f: &Finished<'_>, out: &Path) -> Result<serde_json:
         "fill_wall_time_s": st.fill_wall_time,
         "fill_particle_steps": st.fill_particle_steps,
         "crossings_in_window": window.len(),
+        "upward_crossings_in_window": upward,
+        "net_crossings_in_window": window.len() as i64 - 2 * upward as i64,
         "reinsertions": st.reinsertions,
         "particles_at_end": sim.particles().len(),
         "distinct_ids_at_end": distinct_ids,
         "results": {
             "w_kg_s": nan_to_null(w),
             "w_se_kg_s": nan_to_null(w_se),
+            "w_down_only_kg_s": nan_to_null(w_down),
+            "upward_crossings": upward,
             "w_block_length_s": nan_to_null(block_len),
             "w_from_profiles_kg_s": nan_to_null(w_prof.0),
             "w_from_profiles_se_kg_s": nan_to_null(w_prof.1),
