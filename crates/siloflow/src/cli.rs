@@ -3,7 +3,8 @@
 //! command share one parser, one set of messages and one set of exit codes.
 //!
 //! Exit codes: 0 success, 1 a failure while running, 2 invalid input or usage (a one-line
-//! reason first), 130 interrupted (a checkpoint of the moment was written).
+//! reason first; also a scene that needs more memory than the machine has, [`crate::memory`]),
+//! 130 interrupted (a checkpoint of the moment was written).
 
 use crate::demo;
 use crate::run::{RunError, RunOptions};
@@ -52,6 +53,10 @@ enum Command {
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
+        /// Refuse the scene if it needs more than this memory (e.g. 64GB, 24GiB, bytes) rather
+        /// than this machine's.
+        #[arg(long, value_name = "BYTES_OR_GB")]
+        memory: Option<String>,
     },
     /// Fill and settle a scene with the outlet closed; writes the settled state for `run --from`.
     Fill {
@@ -72,11 +77,19 @@ enum Command {
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
+        /// Refuse the scene if it needs more than this memory (e.g. 64GB, 24GiB, bytes) rather
+        /// than this machine's.
+        #[arg(long, value_name = "BYTES_OR_GB")]
+        memory: Option<String>,
     },
-    /// Validate a scene and print its derived quantities.
+    /// Validate a scene and print its derived quantities and the memory it needs.
     Check {
         /// Scene file (TOML).
         scene: PathBuf,
+        /// Check the memory need against this memory (e.g. 64GB, 24GiB, bytes: another
+        /// machine's) rather than this machine's.
+        #[arg(long, value_name = "BYTES_OR_GB")]
+        memory: Option<String>,
     },
     /// Pour a few hundred spheres into a small silo, settle them, open the outlet.
     Demo {
@@ -119,7 +132,16 @@ enum Command {
     },
 }
 
-fn check(path: &std::path::Path) -> Result<(), RunError> {
+/// `--memory` in bytes, when given.
+fn memory_limit(memory: Option<&str>) -> Result<Option<u64>, RunError> {
+    memory
+        .map(crate::memory::parse_size)
+        .transpose()
+        .map_err(RunError::Input)
+}
+
+fn check(path: &std::path::Path, memory: Option<&str>) -> Result<(), RunError> {
+    let limit = memory_limit(memory)?;
     let scene = Scene::from_file(path)?;
     let d = scene.derived()?;
     let fmt_tc =
@@ -186,6 +208,10 @@ fn check(path: &std::path::Path) -> Result<(), RunError> {
         d.simulated_time,
         d.particle_steps * 1e6
     );
+    println!(
+        "  {}",
+        crate::memory::check(&scene, false, scene.run.threads, limit)?
+    );
     Ok(())
 }
 
@@ -245,8 +271,10 @@ where
         }
     };
     let result = match cli.command {
-        Command::Fill { scene, out, resume, threads, until, quiet } => (|| {
+        Command::Fill { scene, out, resume, threads, until, quiet, memory } => (|| {
+            let limit = memory_limit(memory.as_deref())?;
             let (scene, out, resume) = scene_and_out("fill", scene, out, resume, until)?;
+            crate::memory::check(&scene, true, threads.unwrap_or(scene.run.threads), limit)?;
             let opts = RunOptions { out: out.clone(), threads, until, progress: !quiet, interrupt };
             let summary = crate::run::fill(&scene, &opts, resume)?;
             let r = &summary["report"];
@@ -272,8 +300,10 @@ where
             }
             Ok(())
         })(),
-        Command::Run { scene, out, resume, from, threads, until, quiet } => (|| {
+        Command::Run { scene, out, resume, from, threads, until, quiet, memory } => (|| {
+            let limit = memory_limit(memory.as_deref())?;
             let (scene, out, resume) = scene_and_out("run", scene, out, resume, until)?;
+            crate::memory::check(&scene, false, threads.unwrap_or(scene.run.threads), limit)?;
             let opts = RunOptions { out: out.clone(), threads, until, progress: !quiet, interrupt };
             let summary = match &from {
                 Some(dir) => crate::run::run_from(&scene, &opts, dir)?,
@@ -300,7 +330,7 @@ where
             }
             Ok(())
         })(),
-        Command::Check { scene } => check(&scene),
+        Command::Check { scene, memory } => check(&scene, memory.as_deref()),
         Command::Demo { particles, threads, settle, discharge } => {
             demo::run(&demo::DemoParams { particles, threads, settle_time: settle, discharge_time: discharge }).map_err(RunError::from)
         }

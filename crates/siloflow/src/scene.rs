@@ -393,6 +393,25 @@ pub struct Derived {
     pub beverloo_w: f64,
 }
 
+/// Upper bound on the neighbour-list slots per particle at skin fraction `f`: the half Verlet
+/// list stores each pair closer than r_i + r_j + skin once, skin = 2 f r for equal spheres
+/// (`dem_core`'s skin is `skin_fraction` × the largest diameter). The neighbours of a sphere have
+/// their centres within 2r(1 + f), so they and the sphere itself lie inside the ball of radius
+/// 2r(1 + f) + r; as they do not overlap, their volume fills at most that ball:
+/// (n + 1)·(4/3)πr³ ≤ (4/3)π r³ (3 + 2f)³, so n ≤ (3 + 2f)³ − 1 neighbours, and a pair is one
+/// slot for two spheres: ((3 + 2f)³ − 1)/2 (19.2 at f = 0.2; a dense packing has 3.6–3.8).
+pub fn slots_per_particle(f: f64) -> f64 {
+    ((3.0 + 2.0 * f).powi(3) - 1.0) / 2.0
+}
+
+/// The largest particle count the engine can index at skin fraction `f`: ids are u32 with the
+/// contacts' partner stored as i32 (negative for walls), so at most 2^31 − 1 particles; and the
+/// neighbour list's slots are u32 offsets, so slots_per_particle(f) · count ≤ 2^32 − 1.
+pub fn max_particle_count(f: f64) -> usize {
+    let by_slots = (u32::MAX as f64 / slots_per_particle(f)).floor() as usize;
+    by_slots.min(i32::MAX as usize)
+}
+
 impl Scene {
     /// Reads and validates a scene file.
     pub fn from_file(path: &Path) -> Result<Scene, SceneError> {
@@ -425,13 +444,6 @@ impl Scene {
             }
         }
         let p = &self.particles;
-        if p.count == 0 || p.count > u32::MAX as usize / 2 {
-            return Err(invalid(
-                "particles.count",
-                p.count,
-                "1 <= count <= 2147483647",
-            ));
-        }
         positive("particles.radius", p.radius)?;
         self.material.material().validate()?;
         positive("container.radius", self.container.radius)?;
@@ -550,6 +562,18 @@ impl Scene {
                 "run.skin_fraction",
                 self.run.skin_fraction,
                 "0 < skin_fraction <= 2",
+            ));
+        }
+        let f = self.run.skin_fraction;
+        let most = max_particle_count(f);
+        if p.count == 0 || p.count > most {
+            return Err(invalid(
+                "particles.count",
+                p.count,
+                &format!(
+                    "1 <= count <= {most} (the engine indexes particles and neighbour-list slots with u32: ids up to 2^31 - 1, and at most ((3 + 2 run.skin_fraction)^3 - 1)/2 = {:.1} slots per particle at run.skin_fraction = {f})",
+                    slots_per_particle(f)
+                ),
             ));
         }
         // Refuse an unresolved contact before anything runs, in the fill's stages too.
@@ -777,6 +801,34 @@ mod tests {
             .unwrap_err()
             .0
             .starts_with("invalid outlet.radius = 0.9"));
+    }
+
+    /// The count the engine cannot index is refused, naming the field, the value and the range:
+    /// at the shipped skin fraction 0.2, ((3.4)³ − 1)/2 = 19.152 slots per particle, so at most
+    /// ⌊(2^32 − 1)/19.152⌋ = 224 256 855 particles; one more is refused, that one passes (the
+    /// scene then fails no other check for a count). A wider skin allows fewer: (7³ − 1)/2 = 171
+    /// slots at 2.0, ⌊(2^32 − 1)/171⌋ = 25 116 767; the slots always bind before the ids' 2^31 − 1.
+    #[test]
+    fn a_count_the_engine_cannot_index_is_refused() {
+        assert!((slots_per_particle(0.2) - 19.152).abs() < 1e-12);
+        let most = max_particle_count(0.2);
+        assert_eq!(most, 224_256_855);
+        assert_eq!(max_particle_count(2.0), 25_116_767);
+        assert!(max_particle_count(1e-12) < i32::MAX as usize);
+        let mut s = Scene::from_toml(&reduced()).unwrap();
+        s.run.skin_fraction = 0.2;
+        s.particles.count = most;
+        s.validate().unwrap();
+        for bad in [0, most + 1, 1_000_000_000, usize::MAX] {
+            s.particles.count = bad;
+            let e = s.validate().unwrap_err().0;
+            assert!(
+                e.starts_with(&format!(
+                    "invalid particles.count = {bad}: allowed 1 <= count <= 224256855 (the engine indexes"
+                )) && e.contains("19.2 slots per particle at run.skin_fraction = 0.2"),
+                "{e}"
+            );
+        }
     }
 
     #[test]

@@ -48,6 +48,10 @@ fn invalid_scene_exits_2_with_a_one_line_reason() {
             "invalid particles.count = 0",
         ),
         (
+            text.replace("count = 1500", "count = 1000000000"),
+            "invalid particles.count = 1000000000: allowed 1 <= count <= 224256855 (the engine indexes particles and neighbour-list slots with u32",
+        ),
+        (
             text.replace("[run]", "[run]\nspeed = 3"),
             "unknown field `speed`",
         ),
@@ -75,4 +79,113 @@ fn report_points_to_the_python_package() {
     let (code, _, err) = siloflow(&["report", "out"]);
     assert_eq!(code, 2);
     assert!(err.contains("pip install ."), "{err}");
+}
+
+/// A scene that needs more memory than the machine has is refused by `check`, `run` and `fill`
+/// with exit code 2 and a one-line reason naming both figures; `--memory` checks against another
+/// machine's memory, so this test does not depend on the machine: 1 kB is less than any scene
+/// needs (at least the 10 MB fixed part), 1 TB more than the tiny scene's estimate. The figure is
+/// the estimate of `siloflow::memory` for the tiny scene on its 2 threads (`run.threads`; one
+/// with `--threads 1`), three significant digits.
+#[test]
+fn a_scene_too_big_for_the_memory_exits_2() {
+    use siloflow::memory::{format_bytes, Need};
+    let path = scene("tiny_R04.toml");
+    let s = siloflow::scene::Scene::from_file(std::path::Path::new(&path)).unwrap();
+    assert_eq!(s.run.threads, 2);
+    let need = format_bytes(Need::of(&s, false, 2).unwrap().bytes);
+    let fill_need = format_bytes(Need::of(&s, true, 1).unwrap().bytes);
+    let (code, out, err) = siloflow(&["check", &path, "--memory", "1kB"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(out.contains("Beverloo estimate"), "{out}");
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(
+        err.contains(&format!("the scene needs about {need} "))
+            && err.contains("more than --memory = 1.00 kB"),
+        "{err}"
+    );
+    let dir = std::env::temp_dir().join(format!("siloflow-cli-mem-{}", std::process::id()));
+    for (cmd, need, threads) in [("run", &need, "2"), ("fill", &fill_need, "1")] {
+        let (code, _, err) = siloflow(&[
+            cmd,
+            &path,
+            "--out",
+            dir.to_str().unwrap(),
+            "--memory",
+            "1kB",
+            "--threads",
+            threads,
+        ]);
+        assert_eq!(code, 2, "{cmd}: {err}");
+        assert_eq!(err.lines().count(), 1, "{err}");
+        assert!(
+            err.contains(&format!("the scene needs about {need} "))
+                && err.contains(&format!("on {threads} thread(s)")),
+            "{cmd}: {err}"
+        );
+        assert!(
+            !dir.exists(),
+            "{cmd} started although the scene does not fit"
+        );
+    }
+    let (code, out, err) = siloflow(&["check", &path, "--memory", "1TB"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        out.contains(&format!("memory: about {need} ")) && out.contains("--memory = 1.00 TB: fits"),
+        "{out}"
+    );
+    let (code, _, err) = siloflow(&["check", &path, "--memory", "lots"]);
+    assert_eq!(code, 2);
+    assert!(err.contains("invalid --memory = \"lots\""), "{err}");
+    // Without --memory the machine's own memory is used where it can be read.
+    let (code, out, _) = siloflow(&["check", &path]);
+    assert_eq!(code, 0);
+    assert!(
+        out.contains("(MemTotal in /proc/meminfo): fits") || out.contains("not checked"),
+        "{out}"
+    );
+}
+
+/// A scene without an outlet (outlet.radius = 0) is a fill only: `check` says so, gives no
+/// Beverloo estimate and prices no discharge (the cost is the fill's), and its memory estimate
+/// counts no crossings.
+#[test]
+fn a_scene_without_an_outlet_is_reported_as_a_fill() {
+    let dir = std::env::temp_dir().join(format!("siloflow-cli-noout-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let text = std::fs::read_to_string(scene("tiny_R04.toml")).unwrap();
+    let no_outlet = text.replace("[outlet]\nradius = 0.0625", "[outlet]\nradius = 0.0");
+    assert_ne!(no_outlet, text);
+    let path = dir.join("no_outlet.toml");
+    std::fs::write(&path, no_outlet).unwrap();
+    let (code, out, err) = siloflow(&["check", path.to_str().unwrap(), "--memory", "1TB"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("no outlet: the scene is a fill only"), "{out}");
+    for absent in ["Beverloo", "discharge:", "expected crossings"] {
+        assert!(!out.contains(absent), "{absent}: {out}");
+    }
+    // The cost is the fill's alone: expected = fill's, upper bound = fill.max_time.
+    let fill = out
+        .lines()
+        .find(|l| l.trim_start().starts_with("fill:"))
+        .unwrap();
+    let cost = out
+        .lines()
+        .find(|l| l.trim_start().starts_with("cost:"))
+        .unwrap();
+    let steps = |l: &str, after: &str| {
+        l.split(after)
+            .nth(1)
+            .unwrap()
+            .split_whitespace()
+            .next()
+            .unwrap()
+            .to_string()
+    };
+    assert_eq!(
+        steps(fill, "simulated (at most fill.max_time = 3 s), "),
+        steps(cost, "expected ")
+    );
+    assert!(cost.contains("upper bound: 3.00 s simulated"), "{cost}");
+    std::fs::remove_dir_all(&dir).unwrap();
 }

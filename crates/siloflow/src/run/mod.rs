@@ -497,6 +497,9 @@ pub fn run_from(
     create_out(&opts.out)?;
     files::write_bytes_atomic(&opts.out.join("scene.toml"), scene.to_toml().as_bytes())?;
     let (mut st, sim) = open(scene, &s, &engine, threads, DriverState::new(scene, false))?;
+    // The simulation holds the state now: free the file's copy (a quarter of the engine's
+    // memory) before the discharge.
+    drop((s, engine));
     st.from = Some(settled.to_path_buf());
     Driver::new(scene, opts, threads, st, sim).drive()
 }
