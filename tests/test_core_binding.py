@@ -1,4 +1,4 @@
-"""The extension module loads and agrees with SPEC.md's contact numbers."""
+"""The extension module loads and agrees with the paper scene's contact numbers (docs/physics.md)."""
 
 import math
 
@@ -12,7 +12,7 @@ def test_version_is_exposed():
 
 
 def test_paper_contact_time_matches_spec():
-    # SPEC.md §1: particle–particle gamma_n ≈ 164.3 kg/s, t_c ≈ 7.70e-5 s.
+    # docs/physics.md, the paper scene: particle–particle gamma_n ≈ 164.3 kg/s, t_c ≈ 7.70e-5 s.
     m = 7520.0 * 4.0 / 3.0 * math.pi * (1 / 64) ** 3
     gamma, tc = siloflow.contact_time(1e8, 0.9, m / 2)
     assert gamma == pytest.approx(164.3, abs=0.05)

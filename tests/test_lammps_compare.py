@@ -23,7 +23,7 @@ PH = C.physics(SCENE)
 
 
 def test_damping_matches_siloflow_and_lammps_convention():
-    # SPEC.md section 1 / material.rs tests: gamma_n = 164.3 kg/s (pair), 232.4 kg/s (wall).
+    # docs/physics.md (the paper scene) / material.rs tests: gamma_n = 164.3 kg/s (pair), 232.4 kg/s (wall).
     assert abs(PH["pair"]["gamma_n_kg_s"] - 164.3169) < 1e-3
     assert abs(PH["wall"]["gamma_n_kg_s"] - 232.3792) < 1e-3
     m = PH["mass"]

@@ -66,7 +66,7 @@ pub struct Material {
 }
 
 impl Material {
-    /// The paper's steel beads (SPEC.md §1): ρ = 7520 kg/m³, k_n = 1e8 N/m, k_t/k_n = 2/7,
+    /// The paper's steel beads (docs/physics.md, the paper scene): ρ = 7520 kg/m³, k_n = 1e8 N/m, k_t/k_n = 2/7,
     /// e = 0.9, μ = 0.5, γ_t/γ_n = 1/3, unclipped.
     pub fn paper() -> Self {
         Material {
@@ -403,7 +403,7 @@ mod tests {
 
     #[test]
     fn spec_damping_values() {
-        // SPEC.md §1: particle–particle γ_n ≈ 164.3 kg/s, t_c ≈ 7.70e-5 s; wall γ_n ≈ 232.4 kg/s,
+        // docs/physics.md, the paper scene: particle–particle γ_n ≈ 164.3 kg/s, t_c ≈ 7.70e-5 s; wall γ_n ≈ 232.4 kg/s,
         // t_c ≈ 1.09e-4 s (stated to 4 significant figures there).
         let m = Material::paper();
         let mass = m.sphere_mass(1.0 / 64.0);

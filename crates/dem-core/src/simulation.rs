@@ -975,7 +975,7 @@ impl Simulation {
     fn needs_no_list_entry(&self, k: usize, x: &Vec3) -> bool {
         let skin = self.list.skin;
         let rk = self.particles.radius[k];
-        if self.ref_pos.len() != self.particles.len() || !(skin > 0.0) {
+        if self.ref_pos.len() != self.particles.len() || skin.is_nan() || skin <= 0.0 {
             return false;
         }
         let reach = rk + self.particles.max_radius() + skin;

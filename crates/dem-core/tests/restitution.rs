@@ -1,5 +1,5 @@
 //! Head-on impacts: measured restitution and contact duration against the linear
-//! spring–dashpot solution (SPEC.md §1), and their second order in Δt.
+//! spring–dashpot solution (docs/physics.md, the paper scene), and their second order in Δt.
 //!
 //! Tolerances: the error expansion of the discrete contact (`common::contact_model`). Units 1/ω₀,
 //! w = ω₀Δt, q = √(1 − ζ²), the contact δ'' + 2ζδ' + δ = 0 (`dem_core::contact::normal` gives the

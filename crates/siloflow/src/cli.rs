@@ -310,15 +310,16 @@ where
                 None => crate::run::run(&scene, &opts, resume)?,
             };
             let r = &summary["results"];
+            let f = |k: &str| r[k].as_f64().unwrap_or(f64::NAN);
+            // v(0) is stored as v_z (negative: downward); said here as a downward speed.
             println!(
-                "{}: W = {} ± {} kg/s (from profiles {}), v(0) = {} m/s (sqrt(2gR) = {:.4}), phi(0) = {}; outputs in {}",
+                "{}: W = {} kg/s (from profiles {} kg/s), v(0) = {} m/s downward (sqrt(2gR) = {:.3} m/s), phi(0) = {}; outputs in {}",
                 summary["status"].as_str().unwrap_or(""),
-                r["w_kg_s"],
-                r["w_se_kg_s"],
-                r["w_from_profiles_kg_s"],
-                r["v0_m_s"],
-                r["sqrt_2gR_m_s"].as_f64().unwrap_or(f64::NAN),
-                r["phi0"],
+                plus_minus(f("w_kg_s"), f("w_se_kg_s")),
+                plus_minus(f("w_from_profiles_kg_s"), f("w_from_profiles_se_kg_s")),
+                plus_minus(-f("v0_m_s"), f("v0_se_m_s")),
+                f("sqrt_2gR_m_s"),
+                plus_minus(f("phi0"), f("phi0_se")),
                 out.display()
             );
             if summary["status"] == "interrupted" {
@@ -352,5 +353,39 @@ where
                 RunError::Interrupted(_) => 130,
             }
         }
+    }
+}
+
+/// "value ± se" with the standard error to two significant digits and the value to the same
+/// decimal place (the digits the error leaves meaningful); "value" with four significant digits
+/// when the error is unknown or zero, "n/a" when the value is not a number.
+pub fn plus_minus(value: f64, se: f64) -> String {
+    if !value.is_finite() {
+        return "n/a".into();
+    }
+    if !(se.is_finite() && se > 0.0) {
+        return format!("{value:.3e}")
+            .parse::<f64>()
+            .map_or_else(|_| value.to_string(), |v| format!("{v}"));
+    }
+    let decimals = (1 - se.log10().floor() as i32).max(0) as usize;
+    format!("{value:.decimals$} ± {se:.decimals$}")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::plus_minus;
+
+    #[test]
+    fn a_value_is_printed_to_the_digits_its_error_leaves() {
+        assert_eq!(
+            plus_minus(50.46796792143761, 1.0747600662725074),
+            "50.5 ± 1.1"
+        );
+        assert_eq!(plus_minus(1.2677115491661373, 0.0113), "1.268 ± 0.011");
+        assert_eq!(plus_minus(0.4249286707229193, 0.05), "0.425 ± 0.050");
+        assert_eq!(plus_minus(1234.4, 25.0), "1234 ± 25");
+        assert_eq!(plus_minus(0.4249286707229193, f64::NAN), "0.4249");
+        assert_eq!(plus_minus(f64::NAN, 1.0), "n/a");
     }
 }

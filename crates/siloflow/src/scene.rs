@@ -150,14 +150,24 @@ pub struct FillSection {
     /// Stiffening stages from k_n / soften to k_n (used when soften > 1).
     #[serde(default = "default_stages")]
     pub stages: u32,
-    /// Shortest simulated time of each stiffening stage, s; a stage ends after it once the
-    /// kinetic energy per particle is below `ke_threshold` again.
+    /// Duration of each stiffening stage's ramp, s: the stiffness grows geometrically from the
+    /// previous stage's to this stage's in 16 steps over this time (Δt with it, as k^(−1/2)), so
+    /// the packing follows quasi-statically instead of being struck by a sudden stiffening. The
+    /// stage ends after it once the kinetic energy per particle is below `ke_threshold` again.
     #[serde(default = "default_stage_time")]
     pub stage_time: f64,
     /// Janssen's stress ratio K used by the fill report's wall-pressure check; default Jaky's
     /// K = 1 − sin(atan μ).
     #[serde(default)]
     pub janssen_k: Option<f64>,
+    /// Depth below the highest sphere above which spheres do not count in the settling test, m
+    /// (default 0: every sphere counts). The top layers of a poured column carry little
+    /// pressure and keep rolling and rearranging long after the bulk has come to rest (in a
+    /// 4.4 m paper column, the kinetic energy per particle is ~1e-6 J below 2 m and ~4e-4 J in
+    /// the top 0.4 m when the whole column's mean reaches 1e-4 J); the outlet does not see them,
+    /// and the discharge's re-insertion pours onto them anyway.
+    #[serde(default)]
+    pub settle_below_top: f64,
 }
 
 fn default_gas_fraction() -> f64 {
@@ -174,7 +184,7 @@ fn default_stage_time() -> f64 {
 }
 
 /// One stage of the fill: the contact stiffness and time step it runs with.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct FillStage {
     /// Normal stiffness, N/m.
     pub kn: f64,
@@ -475,6 +485,7 @@ impl Scene {
             ));
         }
         non_negative("fill.gas_speed", f.gas_speed)?;
+        non_negative("fill.settle_below_top", f.settle_below_top)?;
         positive("fill.ke_threshold", f.ke_threshold)?;
         positive("fill.max_time", f.max_time)?;
         if !(f.soften.is_finite() && (1.0..=1e6).contains(&f.soften)) {

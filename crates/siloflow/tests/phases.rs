@@ -38,6 +38,10 @@ fn f64_column(dir: &Path, file: &str, name: &str) -> Vec<f64> {
 #[test]
 fn reinsertion_lands_on_the_surface_and_the_stop_rules_end_the_phases() {
     let mut s = micro();
+    // 4.2 r_p: micro's 3.84 r_p outlet can clog within the 3 s this test flows, and a wider one
+    // (4.5 r_p, 70 % of this narrow container's radius) drains the column faster than the
+    // re-inserted spheres settle onto it.
+    s.outlet.radius = 0.065;
     s.output.particle_snapshot_interval = 0.1;
     s.discharge.transient = 3.0;
     s.discharge.duration = 3.0;
@@ -79,7 +83,8 @@ fn reinsertion_lands_on_the_surface_and_the_stop_rules_end_the_phases() {
     let w = &summary["sampling_window_s"];
     let (t0, t1) = (w[0].as_f64().unwrap(), w[1].as_f64().unwrap());
     assert!(
-        t0 - t_open < 3.0 && t1 - t0 < 3.0 && t1 - t0 >= 0.4,
+        // Five snapshots 0.1 s apart need 0.4 s (to within half a step of the clock).
+        t0 - t_open < 3.0 && t1 - t0 < 3.0 && t1 - t0 >= 0.4 - 0.5 * s.run.dt,
         "window {w}"
     );
     let rel = summary["error_budget"]["w_relative_se"].as_f64().unwrap();
@@ -159,7 +164,8 @@ fn fill_once_open_many() {
     }
 }
 
-/// A staged fill: poured at k_n/16 and Δt·4, stiffened in two stages to the scene's k_n and Δt.
+/// A staged fill: poured at k_n/16 and Δt·4, stiffened in two ramped stages to the scene's k_n
+/// and Δt.
 /// Each stage is logged with its stiffness and step, the time runs on across the Δt changes,
 /// the energy jump of each stiffening is booked (the guard sees no unexplained growth), and the
 /// last stage settles at the scene's stiffness with overlaps of that stiffness: a sphere at the
@@ -210,7 +216,22 @@ fn staged_fill_stiffens_to_the_scene() {
         phi > s.fill.gas_fraction && phi < std::f64::consts::PI / 18f64.sqrt(),
         "bulk phi {phi}"
     );
+    // Stopped in the middle of the first stiffening ramp (between two of its pieces) and
+    // resumed, the fill settles to the same state bit for bit: the ramp's current stiffness and
+    // step are part of the checkpoint.
+    let t_mid = stages[1]["t_start"].as_f64().unwrap() + 0.37 * s.fill.stage_time;
+    let out2 = tmp("staged-resumed");
+    let opts = RunOptions {
+        until: Some(t_mid),
+        ..RunOptions::new(&out2)
+    };
+    let part = fill(&s, &opts, false).unwrap();
+    assert_eq!(part["complete"], false);
+    let resumed = fill(&s, &RunOptions::new(&out2), true).unwrap();
+    assert_eq!(resumed["report"], f["report"]);
+    assert_eq!(resumed["simulated_time_s"], f["simulated_time_s"]);
     std::fs::remove_dir_all(out).unwrap();
+    std::fs::remove_dir_all(out2).unwrap();
 }
 
 /// Checkpoints by wall clock, and a checkpoint of another format refused with a clear message.

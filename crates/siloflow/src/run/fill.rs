@@ -7,7 +7,8 @@
 //!   sphere starts with speed `fill.gas_speed` in a random direction.
 //! * **Stages** ([`Scene::fill_stages`]): stage i of s has k_n / f_i and Δt √f_i with
 //!   f_i = soften^(1 − i/s), so each stage resolves a contact with the scene's steps per contact.
-//!   The first stage ends when the kinetic energy per particle falls below `fill.ke_threshold`;
+//!   The first stage ends when the kinetic energy per particle (of the spheres deeper than
+//!   `fill.settle_below_top` under the highest one) falls below `fill.ke_threshold`;
 //!   each later one lasts at least `fill.stage_time` and then ends the same way, so the overlaps
 //!   relax to the new stiffness before the next. Switching from k to k' rescales every stored
 //!   tangential elongation ξ by k_t/k_t' = k/k' (the stored tangential forces carry over), and the
@@ -152,6 +153,32 @@ fn random_gas(scene: &Scene, rng: &mut Rng) -> Result<Vec<ParticleInit>, RunErro
 pub fn kinetic_per_particle(sim: &Simulation) -> f64 {
     let (kt, kr) = sim.kinetic_energy();
     (kt + kr) / sim.particles().len().max(1) as f64
+}
+
+/// The settling test's kinetic energy per particle, J: translational and rotational, over the
+/// spheres whose centres lie more than `below_top` under the highest centre (all of them for
+/// `below_top` = 0, when it equals [`kinetic_per_particle`]).
+pub fn settling_energy(sim: &Simulation, below_top: f64) -> f64 {
+    if below_top <= 0.0 {
+        return kinetic_per_particle(sim);
+    }
+    let p = sim.particles();
+    let top = p.pos.iter().map(|x| x.z).fold(f64::NEG_INFINITY, f64::max);
+    let cut = top - below_top;
+    let (mut e, mut n) = (0.0, 0usize);
+    for k in 0..p.len() {
+        if p.pos[k].z < cut {
+            let inertia = 0.4 * p.mass[k] * p.radius[k] * p.radius[k];
+            e += 0.5 * p.mass[k] * p.vel[k].norm_squared()
+                + 0.5 * inertia * p.omega[k].norm_squared();
+            n += 1;
+        }
+    }
+    if n == 0 {
+        kinetic_per_particle(sim)
+    } else {
+        e / n as f64
+    }
 }
 
 /// One finished stage of the fill.
@@ -325,6 +352,29 @@ mod tests {
         );
         // The same seed gives the same gas.
         assert_eq!(granular_gas(&s, &mut Rng::new(7)).unwrap(), gas);
+    }
+
+    /// The settling test leaves out the spheres within `below_top` of the highest: three spheres
+    /// far apart, the top one fast; with a 0.5 m margin only the two deep ones count.
+    #[test]
+    fn the_settling_energy_leaves_out_the_top_layer() {
+        let s = tiny("random", 0.3, 0.0);
+        let cfg = dem_core::SceneConfig::new(s.material.material(), 1e-5);
+        let mut sim = Simulation::new(cfg, 1).unwrap();
+        let r = s.particles.radius;
+        let at = |z: f64, vz: f64| ParticleInit {
+            velocity: Vec3::new(0.0, 0.0, vz),
+            ..ParticleInit::at_rest(Vec3::new(0.0, 0.0, z), r)
+        };
+        sim.add_particles(&[at(0.1, 0.1), at(0.3, 0.2), at(1.0, 3.0)])
+            .unwrap();
+        let m = sim.particles().mass[0];
+        let deep = 0.5 * m * (0.1f64.powi(2) + 0.2f64.powi(2)) / 2.0;
+        assert!((settling_energy(&sim, 0.5) - deep).abs() <= 1e-15 * deep);
+        let all = 0.5 * m * (0.1f64.powi(2) + 0.2f64.powi(2) + 9.0) / 3.0;
+        assert!((settling_energy(&sim, 0.0) - all).abs() <= 1e-12 * all);
+        // A margin deeper than the column counts everything again (nothing would be left).
+        assert_eq!(settling_energy(&sim, 5.0), settling_energy(&sim, 0.0));
     }
 
     #[test]

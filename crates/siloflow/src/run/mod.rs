@@ -27,12 +27,15 @@ mod stop;
 mod summary;
 pub mod timing;
 
+/// Pieces of a fill stage's stiffness ramp (see `Driver::ramp`).
+const RAMP_PIECES: u32 = 16;
+
 pub use observer::step_crossings;
 
 use crate::files;
 use crate::guard::{GuardState, Verdict};
 use crate::rng::Rng;
-use crate::scene::{Scene, SceneError};
+use crate::scene::{FillStage, Scene, SceneError};
 use crate::tables::{self, ParticleColumns};
 use dem_core::{EngineState, SceneConfig, Simulation, StepTimings};
 use dem_sampling as ds;
@@ -216,6 +219,10 @@ struct DriverState {
     fill_only: bool,
     /// Simulated time at which the current fill stage began, s.
     stage_start: f64,
+    /// The fill's stiffness and time step now, while a stiffening stage ramps them (None: those
+    /// of the current stage).
+    #[serde(default)]
+    fill_now: Option<FillStage>,
     /// Time the outlet opened, s (NaN before; stored as null).
     #[serde(with = "nan_as_null")]
     t_open: f64,
@@ -346,10 +353,11 @@ pub const SETTLED_TABLE: &str = "settled.parquet";
 const REINSERT_STREAM: u64 = 0x005E_ED0F_2E1D_5E27;
 
 /// The engine configuration of a phase.
-fn engine_config(scene: &Scene, phase: Phase) -> SceneConfig {
+/// The engine's scene for `phase`; `fill_now`: the stiffness and Δt of a fill stage's ramp.
+fn engine_config(scene: &Scene, phase: Phase, fill_now: Option<FillStage>) -> SceneConfig {
     let (material, dt, open) = match phase {
         Phase::Fill { stage } => {
-            let st = scene.fill_stages()[stage as usize];
+            let st = fill_now.unwrap_or(scene.fill_stages()[stage as usize]);
             let mut m = scene.fill_material();
             m.kn = st.kn;
             (m, st.dt, false)
@@ -388,6 +396,7 @@ impl DriverState {
             phase: Phase::Fill { stage: 0 },
             fill_only,
             stage_start: 0.0,
+            fill_now: None,
             t_open: f64::NAN,
             t_sample: f64::NAN,
             t_stop: f64::NAN,
@@ -460,7 +469,11 @@ fn start(
                 opts.out.display()
             )));
         }
-        let sim = Simulation::from_state(engine_config(scene, st.phase), threads, &engine)?;
+        let sim = Simulation::from_state(
+            engine_config(scene, st.phase, st.fill_now),
+            threads,
+            &engine,
+        )?;
         (st, sim)
     } else {
         files::write_bytes_atomic(&opts.out.join("scene.toml"), scene.to_toml().as_bytes())?;
@@ -468,7 +481,7 @@ fn start(
         let mut rng = Rng::from_state(st.rng);
         let gas = fill::granular_gas(scene, &mut rng)?;
         st.rng = rng.state();
-        let mut sim = Simulation::new(engine_config(scene, st.phase), threads)?;
+        let mut sim = Simulation::new(engine_config(scene, st.phase, None), threads)?;
         sim.add_particles(&gas)?;
         (st, sim)
     };
@@ -547,7 +560,11 @@ fn open(
     threads: usize,
     mut st: DriverState,
 ) -> Result<(DriverState, Simulation), RunError> {
-    let sim = Simulation::from_state(engine_config(scene, Phase::Transient), threads, engine)?;
+    let sim = Simulation::from_state(
+        engine_config(scene, Phase::Transient, None),
+        threads,
+        engine,
+    )?;
     let now = sim.time();
     st.phase = Phase::Transient;
     st.t_open = now;
@@ -776,12 +793,16 @@ impl<'a> Driver<'a> {
     fn fill_chunk(&mut self, stage: u32, until: f64) -> Result<(), RunError> {
         let scene = self.scene;
         let stages = scene.fill_stages();
+        let piece_end = self.ramp(stage, &stages)?;
         let dt = self.sim.config().dt;
         let chunk = ((0.01 / dt).round() as u64).max(1);
-        let steps = chunk
+        let mut steps = chunk
             .min(scene.guard.interval_steps)
             .min(self.steps_to(until))
             .min(self.steps_to(self.next_output_time()));
+        if let Some(t) = piece_end {
+            steps = steps.min(self.steps_to(t));
+        }
         let flag = self.opts.interrupt.as_deref();
         if let Err(e) = self
             .sim
@@ -790,7 +811,7 @@ impl<'a> Driver<'a> {
             return Err(self.guard_stop(e.to_string()));
         }
         let now = self.sim.time();
-        let ke = fill::kinetic_per_particle(&self.sim);
+        let ke = fill::settling_energy(&self.sim, scene.fill.settle_below_top);
         let first = stage == 0;
         let settled = ke < scene.fill.ke_threshold
             && if first {
@@ -815,13 +836,13 @@ impl<'a> Driver<'a> {
             });
             if (stage as usize) + 1 < stages.len() {
                 let next = stages[stage as usize + 1];
-                let de = fill::stiffen(&mut self.sim, scene, s, next)?;
-                self.st.guard.book_input(de);
+                // The next stage ramps the stiffness up from this one's (see `ramp`).
+                self.st.fill_now = Some(s);
                 self.st.phase = Phase::Fill { stage: stage + 1 };
                 self.st.stage_start = now;
                 self.progress.log(format!(
-                    "fill stage {stage} settled at t = {now:.3} s (kinetic energy {ke:.2e} J per particle); stiffening to k_n = {:.3e} N/m, dt = {:.3e} s",
-                    next.kn, next.dt
+                    "fill stage {stage} settled at t = {now:.3} s (kinetic energy {ke:.2e} J per particle); ramping to k_n = {:.3e} N/m, dt = {:.3e} s over {} s",
+                    next.kn, next.dt, scene.fill.stage_time
                 ));
             } else {
                 self.settled(ke)?;
@@ -833,6 +854,51 @@ impl<'a> Driver<'a> {
             )));
         }
         Ok(())
+    }
+
+    /// The stiffness ramp of stiffening stage `stage` (≥ 1): over `fill.stage_time` from its
+    /// start, k_n grows from the previous stage's k_a to this stage's k_b as
+    /// k_a (k_b/k_a)^((j+1)/P) in piece j of P = [`RAMP_PIECES`] (Δt likewise, so the steps per
+    /// contact stay the same), each switch made by [`fill::stiffen`] with its energy booked for
+    /// the guard. A sudden switch by k_b/k_a = r leaves the packing ½ k_b δ² (1 − 1/r)² per
+    /// contact to dissipate, about 8 times its elastic energy for r = 10; a ramp of P pieces
+    /// leaves about (ln r / P)² of it per piece. Returns the end of the current piece (None once
+    /// the ramp is done).
+    fn ramp(&mut self, stage: u32, stages: &[FillStage]) -> Result<Option<f64>, RunError> {
+        if stage == 0 {
+            return Ok(None);
+        }
+        let (a, b) = (stages[stage as usize - 1], stages[stage as usize]);
+        let current = self.st.fill_now.unwrap_or(b);
+        if current.kn >= b.kn {
+            return Ok(None);
+        }
+        let ramp = self.scene.fill.stage_time;
+        let dt = self.sim.config().dt;
+        let elapsed = self.sim.time() - self.st.stage_start;
+        let pieces = RAMP_PIECES as f64;
+        let j = if ramp > 0.0 {
+            (((elapsed + 0.5 * dt) / ramp) * pieces)
+                .floor()
+                .clamp(0.0, pieces - 1.0)
+        } else {
+            pieces - 1.0
+        };
+        let p = (j + 1.0) / pieces;
+        let target = if j + 1.0 >= pieces {
+            b
+        } else {
+            FillStage {
+                kn: a.kn * (b.kn / a.kn).powf(p),
+                dt: a.dt * (b.dt / a.dt).powf(p),
+            }
+        };
+        if target.kn > current.kn {
+            let de = fill::stiffen(&mut self.sim, self.scene, current, target)?;
+            self.st.guard.book_input(de);
+        }
+        self.st.fill_now = if target == b { None } else { Some(target) };
+        Ok((ramp > 0.0).then_some(self.st.stage_start + p * ramp))
     }
 
     /// The fill has settled: take the settled state and either write it (`siloflow fill`) or
