@@ -29,6 +29,16 @@ fn copy_dir(from: &Path, to: &Path) {
     }
 }
 
+/// `cargo bench` runs in the crate's directory: paths on the command line are taken relative to
+/// the workspace root, where the command is typed.
+fn workspace(p: PathBuf) -> PathBuf {
+    if p.is_absolute() {
+        p
+    } else {
+        Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../..")).join(p)
+    }
+}
+
 fn main() {
     let mut from: Option<PathBuf> = None;
     let mut resume: Option<PathBuf> = None;
@@ -38,9 +48,9 @@ fn main() {
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         match a.as_str() {
-            "--from" => from = args.next().map(PathBuf::from),
-            "--resume" => resume = args.next().map(PathBuf::from),
-            "--scene" => scene_file = args.next().map(PathBuf::from),
+            "--from" => from = args.next().map(PathBuf::from).map(workspace),
+            "--resume" => resume = args.next().map(PathBuf::from).map(workspace),
+            "--scene" => scene_file = args.next().map(PathBuf::from).map(workspace),
             "--threads" => {
                 threads = args
                     .next()
@@ -87,7 +97,7 @@ fn main() {
     );
     println!("| threads | particle-steps/s | parallel efficiency | pairs % | neighbor % | walls % | integrate % | crossings % | reinsertion % | packing % | guard % | output % | other % | re-insertions in place / rebuilt |");
     println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
-    let root = PathBuf::from("target/bench-discharge");
+    let root = workspace(PathBuf::from("target/bench-discharge"));
     let mut base: Option<(usize, f64)> = None;
     for &t in &threads {
         let out = root.join(format!("threads{t}"));

@@ -1,4 +1,4 @@
-"""Outlet profiles, self-similar collapses and flow-rate fits (SPEC.md section 2 point 5).
+"""Outlet profiles, self-similar collapses and flow-rate fits (docs/physics.md, analysis).
 
 Everything here follows Maza, Janda, Rubio-Largo, Zuriguel & Hidalgo, AIP Conf. Proc. 1542, 674
 (2013) ("the paper"):
@@ -1235,7 +1235,7 @@ def analyze(
     v_min_count: int = 10,
     phi_r_max_over_R: float = 1.0,
 ) -> Analysis:
-    """Run the whole analysis of SPEC.md section 2 point 5 on a set of runs (one per R).
+    """Run the whole analysis (docs/physics.md) on a set of runs (one per R).
 
     Profiles come from each run's raw tables (crossings and packing snapshots in its sampling
     window). v(0)_R and φ(0)_R are the amplitudes of the joint collapse fits; they feed the

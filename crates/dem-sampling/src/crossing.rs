@@ -1,4 +1,4 @@
-//! Crossings of the horizontal sampling plane z = z0 in both directions (SPEC §2 step 4,
+//! Crossings of the horizontal sampling plane z = z0 in both directions (docs/physics.md, sampling;
 //! "velocity"): downward crossings (+1) and upward ones (−1), so that the outlet flux can be
 //! counted net, down minus up (a sphere that bounces back above the plane and falls again is one
 //! sphere through the outlet, not two).

@@ -1,4 +1,4 @@
-//! Mass flow rate through the outlet (SPEC §2 steps 3–4; Maza et al. 2013, Eq. 3 and
+//! Mass flow rate through the outlet (docs/physics.md, sampling and statistics; Maza et al. 2013, Eq. 3 and
 //! "W = ⟨φ(r)⟩⟨v(r)⟩A").
 //!
 //! - From crossing times over a window [t0, t1): W = Σ d_i m_i / (t1 − t0) over the crossings with

@@ -1,6 +1,6 @@
 //! # dem-sampling — outlet measurements for silo discharge
 //!
-//! The measurements of SPEC §2 step 4, reproducing Maza et al. 2013 ("Velocity and density scaling
+//! The outlet measurements (docs/physics.md, sampling), reproducing Maza et al. 2013 ("Velocity and density scaling
 //! at the outlet of a silo…", AIP Conf. Proc. 1542, 674, 2013). The crate
 //! is pure: it works on plain slices (`[f64; 3]` positions, velocities and accelerations, `f64`
 //! radii, masses and times) and does not depend on the engine. SI units throughout (m, s, kg);

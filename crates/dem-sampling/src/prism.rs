@@ -1,5 +1,5 @@
 //! Solid volume fraction in a rectangular prism whose base lies in the outlet plane
-//! (SPEC §2 step 4, "volume fraction"; Maza et al. 2013: "the overlap volume between each
+//! (docs/physics.md, sampling; "volume fraction"; Maza et al. 2013: "the overlap volume between each
 //! particle and a rectangular prism of height h = 2 r_p … discretized with Δx = Δy = r_p/26").
 //!
 //! The prism [x_min, x_max) × [y_min, y_max) × [z_lo, z_hi] is cut into square columns of width

@@ -1,4 +1,4 @@
-//! Azimuthally averaged radial profiles about the outlet axis (SPEC §2 step 4; Maza et al. 2013,
+//! Azimuthally averaged radial profiles about the outlet axis (docs/physics.md, sampling; Maza et al. 2013,
 //! Figs. 2 and 3: v(r) and φ(r), "taken into account the cylindrical symmetry").
 //!
 //! Bins cover r ∈ [0, R] with edges r_0 = 0 < r_1 < … < r_n = R, either of equal width

@@ -231,7 +231,7 @@ fn default_retries() -> u32 {
     10_000
 }
 
-/// Outlet sampling (SPEC.md §2 step 4).
+/// Outlet sampling (docs/physics.md, sampling).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SamplingSection {

@@ -120,7 +120,7 @@ fn edge_cols(edges: &[f64]) -> [ArrayRef; 3] {
 // ---------------------------------------------------------------------------------------------
 
 /// Schema of the `crossings` table: one row per crossing of the outlet plane z = z0, downward or
-/// upward (SPEC §2 step 4, "velocity"); the net count (down minus up) is the sum of `direction`.
+/// upward (docs/physics.md, sampling: "velocity"); the net count (down minus up) is the sum of `direction`.
 ///
 /// | column | type | unit | meaning |
 /// |---|---|---|---|
@@ -183,7 +183,7 @@ pub fn crossings_batch(crossings: &[Crossing]) -> Result<RecordBatch, ArrowError
 // packing
 // ---------------------------------------------------------------------------------------------
 
-/// One volume-fraction snapshot: φ in radial bins of the prism columns (SPEC §2 step 4,
+/// One volume-fraction snapshot: φ in radial bins of the prism columns (docs/physics.md, sampling;
 /// "volume fraction").
 #[derive(Debug, Clone, PartialEq)]
 pub struct PackingSnapshot {
