@@ -15,6 +15,9 @@
 //! Usage: `cargo bench -p siloflow --bench discharge -- (--from DIR | --resume DIR)
 //!        [--scene FILE] [--threads 1,2] [--time T]`
 
+#[path = "common/args.rs"]
+mod args;
+
 use siloflow::run::{self, RunOptions};
 use siloflow::scene::Scene;
 use std::path::{Path, PathBuf};
@@ -51,14 +54,7 @@ fn main() {
             "--from" => from = args.next().map(PathBuf::from).map(workspace),
             "--resume" => resume = args.next().map(PathBuf::from).map(workspace),
             "--scene" => scene_file = args.next().map(PathBuf::from).map(workspace),
-            "--threads" => {
-                threads = args
-                    .next()
-                    .unwrap()
-                    .split(',')
-                    .map(|t| t.parse().unwrap())
-                    .collect()
-            }
+            "--threads" => threads = args::thread_list(args.next()),
             "--time" => time = args.next().unwrap().parse().unwrap(),
             _ => {}
         }

@@ -22,6 +22,8 @@
 //!
 //! Usage: `cargo bench -p siloflow --bench feature_cost -- [N] [--threads 1,2] [--steps S] [--reps K]`
 
+#[path = "common/args.rs"]
+mod args;
 #[path = "common/packing.rs"]
 mod packing;
 
@@ -126,14 +128,7 @@ fn main() {
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         match a.as_str() {
-            "--threads" => {
-                threads = args
-                    .next()
-                    .unwrap()
-                    .split(',')
-                    .map(|t| t.parse().unwrap())
-                    .collect()
-            }
+            "--threads" => threads = args::thread_list(args.next()),
             "--steps" => steps = args.next().unwrap().parse().unwrap(),
             "--reps" => reps = args.next().unwrap().parse().unwrap(),
             "--bench" => {}

@@ -10,6 +10,8 @@
 //!
 //! Usage: `cargo bench -p dem-core --bench settled_packing -- [N ...] [--threads 1,2,4,8,16] [--steps S]`
 
+#[path = "common/args.rs"]
+mod args;
 #[path = "common/packing.rs"]
 mod packing;
 
@@ -33,14 +35,7 @@ fn main() {
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         match a.as_str() {
-            "--threads" => {
-                threads = args
-                    .next()
-                    .unwrap()
-                    .split(',')
-                    .map(|t| t.parse().unwrap())
-                    .collect()
-            }
+            "--threads" => threads = args::thread_list(args.next()),
             "--steps" => steps = args.next().unwrap().parse().unwrap(),
             "--bench" => {}
             s => {
