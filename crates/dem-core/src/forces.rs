@@ -62,6 +62,10 @@ pub(crate) struct PairInputs<'a> {
 pub(crate) struct HalfKicks {
     pub dv: Vec<Vec3>,
     pub dw: Vec<Vec3>,
+    /// Set when the integrator's kick–drift has just stored them (the same products F·(Δt/2m)
+    /// and T·(Δt/2I) it applies), so that the pair pass need not compute them again in a
+    /// parallel loop of its own; cleared by every pass and by every storage permutation.
+    pub fresh: bool,
 }
 
 impl HalfKicks {
@@ -77,6 +81,11 @@ impl HalfKicks {
         parallel: bool,
     ) {
         let n = force.len();
+        if resolve && self.fresh && self.dv.len() == n && (!FRICTION || self.dw.len() == n) {
+            self.fresh = false;
+            return;
+        }
+        self.fresh = false;
         self.dv.resize(n, Vec3::zeros());
         if FRICTION {
             self.dw.resize(n, Vec3::zeros());
@@ -152,6 +161,26 @@ impl Scratch {
         }
         self.touching.clear();
         self.touching.resize(nslots, TOUCHING);
+    }
+
+    /// Buffers for the kick–drift to store this step's half kicks in (dw empty without
+    /// friction), marked fresh for the coming pair pass.
+    pub fn half_kicks_for_drift(&mut self, n: usize, friction: bool) -> (&mut [Vec3], &mut [Vec3]) {
+        let k = &mut self.kicks;
+        k.dv.resize(n, Vec3::zeros());
+        if friction {
+            k.dw.resize(n, Vec3::zeros());
+        }
+        k.fresh = true;
+        (
+            &mut k.dv[..],
+            if friction { &mut k.dw[..] } else { &mut [] },
+        )
+    }
+
+    /// The stored half kicks no longer match the particle storage (it was permuted).
+    pub fn stale_half_kicks(&mut self) {
+        self.kicks.fresh = false;
     }
 
     /// The half kicks (dv, dw) of the last pass, per particle (dw is empty without friction).

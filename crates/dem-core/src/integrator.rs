@@ -28,6 +28,10 @@ pub(crate) struct KickDrift<'a> {
     pub inv_mass: &'a [f64],
     pub inv_inertia: &'a [f64],
     pub ref_pos: &'a [Vec3],
+    /// Where to store the half kicks F·Δt/(2m) and T·Δt/(2I) (`dw` empty without friction),
+    /// which the dashpots' velocity extrapolation of the coming force pass reads.
+    pub dv: &'a mut [Vec3],
+    pub dw: &'a mut [Vec3],
 }
 
 /// First half kick, drift and rotation for one chunk; returns the largest squared displacement
@@ -40,7 +44,9 @@ pub(crate) fn kick_drift<const FRICTION: bool, const ORIENT: bool>(
     let half = 0.5 * dt;
     let mut max_d2 = 0.0f64;
     for k in 0..c.pos.len() {
-        let v = c.vel[k] + c.force[k] * (c.inv_mass[k] * half);
+        let dv = c.force[k] * (c.inv_mass[k] * half);
+        c.dv[k] = dv;
+        let v = c.vel[k] + dv;
         c.vel[k] = v;
         let x = c.pos[k] + v * dt;
         c.pos[k] = x;
@@ -48,6 +54,7 @@ pub(crate) fn kick_drift<const FRICTION: bool, const ORIENT: bool>(
             max_d2 = max_d2.max((x - r).norm_squared());
         }
         if FRICTION {
+            c.dw[k] = c.torque[k] * (c.inv_inertia[k] * half);
             c.omega[k] += c.torque[k] * (c.inv_inertia[k] * dt);
         }
         if ORIENT {

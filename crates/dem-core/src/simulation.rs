@@ -1151,6 +1151,7 @@ impl Simulation {
         let dt = self.cfg.dt;
         let ref_pos: &[Vec3] = if self.list_valid { &self.ref_pos } else { &[] };
         let p = &mut self.particles;
+        let (dv, dw) = self.scratch.half_kicks_for_drift(p.len(), F);
         if self.threads == 1 {
             return integrator::kick_drift::<F, O>(
                 integrator::KickDrift {
@@ -1163,6 +1164,8 @@ impl Simulation {
                     inv_mass: &p.inv_mass,
                     inv_inertia: &p.inv_inertia,
                     ref_pos,
+                    dv,
+                    dw,
                 },
                 dt,
             );
@@ -1174,6 +1177,9 @@ impl Simulation {
         let mut vel = forces::split_at_bounds(&mut p.vel[..], &b).into_iter();
         let mut omega = forces::split_at_bounds(&mut p.omega[..], &b).into_iter();
         let mut orient = forces::split_at_bounds(&mut p.orientation[..], bo).into_iter();
+        let mut dvs = forces::split_at_bounds(dv, &b).into_iter();
+        let bw: &[usize] = if F { &b } else { &[0, 0] };
+        let mut dws = forces::split_at_bounds(dw, bw).into_iter();
         let tasks: Vec<integrator::KickDrift<'_>> = (0..b.len() - 1)
             .map(|c| {
                 let r = b[c]..b[c + 1];
@@ -1187,6 +1193,8 @@ impl Simulation {
                     inv_mass: &p.inv_mass[r.clone()],
                     inv_inertia: &p.inv_inertia[r.clone()],
                     ref_pos: if ref_pos.is_empty() { &[] } else { &ref_pos[r] },
+                    dv: dvs.next().unwrap(),
+                    dw: if F { dws.next().unwrap() } else { &mut [] },
                 }
             })
             .collect();
@@ -1322,6 +1330,7 @@ impl Simulation {
         if sort {
             let perm = grid.items.clone();
             self.particles.permute(&perm);
+            self.scratch.stale_half_kicks();
             grid = CellGrid::build(&self.particles.pos, cell);
             self.last_sort_step = self.steps;
             self.stats.sorts += 1;
