@@ -163,8 +163,9 @@ pub struct FillSection {
     /// Depth below the highest sphere above which spheres do not count in the settling test, m
     /// (default 0: every sphere counts). The top layers of a poured column carry little
     /// pressure and keep rolling and rearranging long after the bulk has come to rest (in a
-    /// 4.4 m paper column, the kinetic energy per particle is ~1e-6 J below 2 m and ~4e-4 J in
-    /// the top 0.4 m when the whole column's mean reaches 1e-4 J); the outlet does not see them,
+    /// 4.4 m column of the paper's spheres 8 r_p wide, the kinetic energy per particle was
+    /// 0.3–3e-6 J in the bottom 2 m and 4.6e-4 J in the top 0.4 m when the whole column's mean
+    /// reached 1e-4 J); the outlet does not see them,
     /// and the discharge's re-insertion pours onto them anyway.
     #[serde(default)]
     pub settle_below_top: f64,
