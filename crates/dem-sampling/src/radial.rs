@@ -615,10 +615,10 @@ mod tests {
         }
     }
 
-    #[test]
-    fn empty_bins_and_outside() {
-        let bins = RadialBins::equal_width(1.0, 3).unwrap();
-        let mk = |r: f64, vz: f64| Crossing {
+    /// A crossing at radius r on the x axis with vertical speed v_z, its direction from the
+    /// sign of v_z (down: +1).
+    fn crossing_at(r: f64, vz: f64) -> Crossing {
+        Crossing {
             time: 0.0,
             id: 0,
             x: r,
@@ -628,7 +628,13 @@ mod tests {
             vy: 0.0,
             vz,
             direction: -vz.signum() as i8,
-        };
+        }
+    }
+
+    #[test]
+    fn empty_bins_and_outside() {
+        let bins = RadialBins::equal_width(1.0, 3).unwrap();
+        let mk = crossing_at;
         let p = velocity_profile(
             &[mk(0.1, -1.0), mk(0.2, -3.0), mk(0.9, -2.0), mk(1.5, -1.0)],
             &bins,
@@ -654,17 +660,7 @@ mod tests {
     #[test]
     fn recrossing_cancels_in_the_profile() {
         let bins = RadialBins::equal_width(1.0, 2).unwrap();
-        let mk = |r: f64, vz: f64| Crossing {
-            time: 0.0,
-            id: 0,
-            x: r,
-            y: 0.0,
-            r,
-            vx: 0.0,
-            vy: 0.0,
-            vz,
-            direction: -vz.signum() as i8,
-        };
+        let mk = crossing_at;
         let p = velocity_profile(
             &[
                 mk(0.1, -1.0),
