@@ -1479,36 +1479,11 @@ impl Simulation {
         (kt, kr)
     }
 
-    /// Energy bookkeeping of the current state, J.
+    /// Energy bookkeeping of the current state, J: the one [`Simulation::health`] computes, so
+    /// the two agree, and the elastic energy is counted from the positions alone when the
+    /// neighbour list is not valid (after a relocation, a change of material or walls).
     pub fn energy(&self) -> Energy {
-        let p = &self.particles;
-        let (kinetic_translational, kinetic_rotational) = self.kinetic_energy();
-        let mut e = Energy {
-            kinetic_translational,
-            kinetic_rotational,
-            ..Energy::default()
-        };
-        for k in 0..p.len() {
-            e.gravitational -= p.mass[k] * self.cfg.gravity.dot(&p.pos[k]);
-        }
-        for c in self.contacts() {
-            e.elastic_normal += contact::normal::energy(&self.law, c.overlap);
-        }
-        if self.friction {
-            e.elastic_tangential += self
-                .pair_hist
-                .iter()
-                .map(|h| contact::tangential::energy(&self.law, h))
-                .sum::<f64>();
-            for wl in &self.wall_lists {
-                e.elastic_tangential += wl
-                    .hist
-                    .iter()
-                    .map(|h| contact::tangential::energy(&self.law, h))
-                    .sum::<f64>();
-            }
-        }
-        e
+        self.health().energy
     }
 
     /// Total linear momentum Σ m v, kg m/s.

@@ -92,3 +92,27 @@ fn rescaled_history_keeps_the_tangential_spring_forces() {
     }
     assert!(sim.scale_tangential_history(0.0).is_err());
 }
+
+/// The energy of a state does not depend on whether the neighbour list is valid: a change of
+/// material (the same material) invalidates the list, and the elastic energy, counted then from
+/// the positions alone, is the same as the one counted over the list before.
+#[test]
+fn the_energy_is_the_same_with_and_without_a_valid_list() {
+    let mut sim = Simulation::new(scene(1.0, 1e-6), 1).unwrap();
+    pile(&mut sim);
+    // One step: the list is built and the spheres still overlap the plate and each other.
+    sim.step(1).unwrap();
+    let before = sim.energy();
+    assert!(before.elastic_normal > 0.0, "the pile has contacts");
+    let m = sim.config().material;
+    sim.set_material(m).unwrap();
+    let after = sim.energy();
+    let rel = |a: f64, b: f64| (a - b).abs() / a.abs().max(1e-300);
+    assert!(
+        rel(before.elastic_normal, after.elastic_normal) < 1e-12,
+        "{before:?} {after:?}"
+    );
+    assert_eq!(before.elastic_tangential, after.elastic_tangential);
+    assert_eq!(before.gravitational, after.gravitational);
+    assert_eq!(sim.health().energy, after);
+}
