@@ -168,9 +168,9 @@ pub fn settling_energy(sim: &Simulation, below_top: f64) -> f64 {
     let (mut e, mut n) = (0.0, 0usize);
     for k in 0..p.len() {
         if p.pos[k].z < cut {
-            let inertia = 0.4 * p.mass[k] * p.radius[k] * p.radius[k];
+            // The engine's own masses and inertias, as in `Simulation::kinetic_energy`.
             e += 0.5 * p.mass[k] * p.vel[k].norm_squared()
-                + 0.5 * inertia * p.omega[k].norm_squared();
+                + 0.5 / p.inv_inertia[k] * p.omega[k].norm_squared();
             n += 1;
         }
     }
