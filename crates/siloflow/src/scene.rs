@@ -137,6 +137,14 @@ pub struct FillSection {
     pub gas_speed: f64,
     /// Settling ends when the kinetic energy per particle falls below this, J.
     pub ke_threshold: f64,
+    /// Settling threshold of the softened stages (all but the last), J per particle; default
+    /// `ke_threshold`. A column that meets `ke_threshold` is not yet at rest: in the paper's
+    /// 4.4 m column (the 8192-sphere analogue of `results/paper_R09_fill_attempt/`) it went on
+    /// compacting at 3–4 cm/s, and at the scene's stiffness that creep cost 0.42 s of simulated
+    /// time at the smallest Δt. A lower threshold here lets the creep end where a step is
+    /// cheaper (Δt·√soften), so the last stage only has to relax the stiffening.
+    #[serde(default)]
+    pub soft_ke_threshold: Option<f64>,
     /// Longest settling time, s (the run stops with an error if the column has not settled).
     pub max_time: f64,
     /// Restitution used while filling (more damping settles faster); default: the material's.
@@ -260,6 +268,18 @@ pub struct SamplingSection {
     /// 20 configurations, one every 0.1 s).
     #[serde(default = "default_min_configurations")]
     pub min_configurations: u32,
+    /// Interval between the φ snapshots of the flux decomposition, s (default 0.01; 0: none).
+    /// During sampling, φ is taken in both prisms (the paper's, z ∈ [0, h], and the one centred
+    /// on the plane) every this often, and the crossings nearest in time to each snapshot make
+    /// its interval; `run.json`'s `flux_decomposition` then separates the position, weighting and
+    /// correlation terms of ρ ∫ ⟨φ⟩⟨v⟩ dA (docs/physics.md, sampling). The paper's 0.1 s gives too
+    /// few intervals for a covariance.
+    #[serde(default = "default_correlation_interval")]
+    pub correlation_interval: f64,
+}
+
+fn default_correlation_interval() -> f64 {
+    0.01
 }
 
 fn default_target_se() -> f64 {
@@ -488,6 +508,9 @@ impl Scene {
         non_negative("fill.gas_speed", f.gas_speed)?;
         non_negative("fill.settle_below_top", f.settle_below_top)?;
         positive("fill.ke_threshold", f.ke_threshold)?;
+        if let Some(t) = f.soft_ke_threshold {
+            positive("fill.soft_ke_threshold", t)?;
+        }
         positive("fill.max_time", f.max_time)?;
         if !(f.soften.is_finite() && (1.0..=1e6).contains(&f.soften)) {
             return Err(invalid("fill.soften", f.soften, "1 <= soften <= 1e6"));
@@ -531,6 +554,7 @@ impl Scene {
             ));
         }
         positive("sampling.snapshot_interval", s.snapshot_interval)?;
+        non_negative("sampling.correlation_interval", s.correlation_interval)?;
         if s.radial_bins == 0 || s.radial_bins > 10_000 {
             return Err(invalid(
                 "sampling.radial_bins",
@@ -807,6 +831,16 @@ mod tests {
         assert!(
             e.starts_with("run.dt: time step dt = 2e-4 s is too large"),
             "{e}"
+        );
+        let text = reduced().replace("[fill]", "[fill]\nsoft_ke_threshold = -1e-6");
+        assert_eq!(
+            Scene::from_toml(&text).unwrap_err().0,
+            "invalid fill.soft_ke_threshold = -0.000001: allowed a finite number > 0"
+        );
+        let text = reduced().replace("[sampling]", "[sampling]\ncorrelation_interval = -0.01");
+        assert_eq!(
+            Scene::from_toml(&text).unwrap_err().0,
+            "invalid sampling.correlation_interval = -0.01: allowed a finite number >= 0"
         );
         let text = reduced().replace("radius = 0.09375", "radius = 0.9");
         assert!(Scene::from_toml(&text)

@@ -332,6 +332,16 @@ pub struct Profiles {
     pub phi_se: Vec<f64>,
     /// Snapshots averaged per bin, nbins entries.
     pub phi_snapshots: Vec<u64>,
+    /// Mean volume fraction per bin in the paper's prism (z ∈ [0, h]) and its standard error
+    /// (1), nbins entries (from the same snapshots as `phi_mean`).
+    pub phi_paper_mean: Vec<f64>,
+    pub phi_paper_se: Vec<f64>,
+    /// The same in the prism centred on the outlet plane (z ∈ [−h/2, h/2]).
+    pub phi_centred_mean: Vec<f64>,
+    pub phi_centred_se: Vec<f64>,
+    /// cov(φ, v_z) over the flux decomposition's intervals (m/s; v negative downwards), nbins
+    /// entries (NaN without the decomposition).
+    pub phi_v_cov: Vec<f64>,
 }
 
 /// Schema of the `profiles` table: one row per radial bin.
@@ -347,6 +357,9 @@ pub struct Profiles {
 /// | `phi_mean` | f64 | 1 | mean volume fraction |
 /// | `phi_se` | f64 | 1 | standard error of `phi_mean` |
 /// | `phi_snapshots` | u64 | 1 | snapshots averaged |
+/// | `phi_paper_mean`, `phi_paper_se` | f64 | 1 | the same in the paper's prism, z ∈ [0, h] |
+/// | `phi_centred_mean`, `phi_centred_se` | f64 | 1 | the same in the prism centred on the plane, z ∈ [−h/2, h/2] |
+/// | `phi_v_cov` | f64 | m/s | cov(φ, v_z) of the centred prism's φ and the volume-weighted v_z, over the flux decomposition's intervals (NaN without them) |
 pub fn profiles_schema() -> SchemaRef {
     Arc::new(Schema::new(vec![
         field("bin", DataType::UInt32, "1"),
@@ -359,6 +372,11 @@ pub fn profiles_schema() -> SchemaRef {
         f64_field("phi_mean", "1"),
         f64_field("phi_se", "1"),
         field("phi_snapshots", DataType::UInt64, "1"),
+        f64_field("phi_paper_mean", "1"),
+        f64_field("phi_paper_se", "1"),
+        f64_field("phi_centred_mean", "1"),
+        f64_field("phi_centred_se", "1"),
+        f64_field("phi_v_cov", "m/s"),
     ]))
 }
 
@@ -379,6 +397,16 @@ pub fn profiles_batch(p: &Profiles) -> Result<RecordBatch, ArrowError> {
     check_len("profiles", "phi_mean", p.phi_mean.len(), nbins)?;
     check_len("profiles", "phi_se", p.phi_se.len(), nbins)?;
     check_len("profiles", "phi_snapshots", p.phi_snapshots.len(), nbins)?;
+    check_len("profiles", "phi_paper_mean", p.phi_paper_mean.len(), nbins)?;
+    check_len("profiles", "phi_paper_se", p.phi_paper_se.len(), nbins)?;
+    check_len(
+        "profiles",
+        "phi_centred_mean",
+        p.phi_centred_mean.len(),
+        nbins,
+    )?;
+    check_len("profiles", "phi_centred_se", p.phi_centred_se.len(), nbins)?;
+    check_len("profiles", "phi_v_cov", p.phi_v_cov.len(), nbins)?;
     let last = u32_index("profiles", "bin", nbins - 1)?;
     let [r_lo, r_hi, r_mid] = edge_cols(&p.edges);
     RecordBatch::try_new(
@@ -394,6 +422,11 @@ pub fn profiles_batch(p: &Profiles) -> Result<RecordBatch, ArrowError> {
             Arc::new(Float64Array::from(p.phi_mean.clone())),
             Arc::new(Float64Array::from(p.phi_se.clone())),
             u64_col(p.phi_snapshots.clone()),
+            Arc::new(Float64Array::from(p.phi_paper_mean.clone())),
+            Arc::new(Float64Array::from(p.phi_paper_se.clone())),
+            Arc::new(Float64Array::from(p.phi_centred_mean.clone())),
+            Arc::new(Float64Array::from(p.phi_centred_se.clone())),
+            Arc::new(Float64Array::from(p.phi_v_cov.clone())),
         ],
     )
 }
@@ -858,6 +891,11 @@ pub(crate) mod tests {
             phi_mean: vec![0.5, 0.52, 0.45],
             phi_se: vec![0.001, 0.002, 0.003],
             phi_snapshots: vec![20, 20, 21],
+            phi_paper_mean: vec![0.55, 0.56, 0.5],
+            phi_paper_se: vec![0.002, 0.002, 0.004],
+            phi_centred_mean: vec![0.5, 0.52, 0.45],
+            phi_centred_se: vec![0.001, 0.002, 0.003],
+            phi_v_cov: vec![0.001, f64::NAN, -0.002],
         }
     }
 
@@ -875,12 +913,23 @@ pub(crate) mod tests {
         assert_eq!(f64s(&b, "phi_se")[1], 0.002);
         assert_eq!(u64s(&b, "phi_snapshots"), vec![20, 20, 21]);
         assert_eq!(unit(&b.schema(), "v_se"), "m/s");
+        assert_eq!(f64s(&b, "phi_paper_mean"), vec![0.55, 0.56, 0.5]);
+        assert_eq!(f64s(&b, "phi_centred_se")[2], 0.003);
+        assert_eq!(f64s(&b, "phi_v_cov")[2], -0.002);
+        assert_eq!(unit(&b.schema(), "phi_v_cov"), "m/s");
     }
 
     #[test]
     fn profiles_rejects_bad_lengths() {
         type Spoil = fn(&mut Profiles);
-        let cases: [(&str, Spoil); 6] = [
+        let cases: [(&str, Spoil); 11] = [
+            ("phi_paper_mean", |p| p.phi_paper_mean.push(0.0)),
+            ("phi_paper_se", |p| p.phi_paper_se.clear()),
+            ("phi_centred_mean", |p| {
+                p.phi_centred_mean.pop();
+            }),
+            ("phi_centred_se", |p| p.phi_centred_se.push(0.0)),
+            ("phi_v_cov", |p| p.phi_v_cov.clear()),
             ("v_mean", |p| p.v_mean.push(0.0)),
             ("v_se", |p| {
                 p.v_se.pop();

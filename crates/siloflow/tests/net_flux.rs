@@ -119,6 +119,16 @@ fn crossings(dir: &Path) -> Vec<(f64, u32, f64, i8)> {
     out
 }
 
+/// A profiles column as bit patterns (NaN-safe comparisons).
+fn f64_column(dir: &Path, name: &str) -> Vec<u64> {
+    read_parquet(&dir.join("profiles.parquet"))
+        .unwrap()
+        .iter()
+        .flat_map(|b| column::<Float64Array>(b, name).values().to_vec())
+        .map(f64::to_bits)
+        .collect()
+}
+
 fn sum_i64(dir: &Path, file: &str, name: &str) -> i64 {
     read_parquet(&dir.join(file))
         .unwrap()
@@ -227,6 +237,36 @@ fn a_micro_discharge_counts_net_everywhere() {
         .map(|c| c.3 as i64)
         .sum();
     assert_eq!(sum_i64(&out, "profiles.parquet", "v_count"), inside);
+    // The flux decomposition counts the same crossings, and its four terms add up to the gap
+    // between the paper's estimate and the count (to the rounding of sums of a few hundred
+    // terms: 1e-9 of W).
+    let dec = &r["flux_decomposition"];
+    let term = |k: &str| {
+        dec[k]["kg_s"]
+            .as_f64()
+            .unwrap_or_else(|| panic!("{k}: {dec}"))
+    };
+    let wc = term("w_counted");
+    assert!(
+        close(wc, mass * inside as f64 / (t1 - t0)),
+        "decomposition's count {wc}"
+    );
+    let sum_terms = term("position") + term("weighting") + term("correlation") + term("residual");
+    let gap = term("w_paper_estimate") - wc;
+    assert!((sum_terms - gap).abs() <= 1e-9 * wc, "{sum_terms} vs {gap}");
+    // One interval per 0.01 s of the window; the paper's and the centred prisms from the same
+    // snapshots, the scene's being the centred one (micro: prism_bottom = -r_p = -h/2).
+    let intervals = dec["intervals"].as_u64().unwrap() as f64;
+    assert!((intervals - (t1 - t0) / s.sampling.correlation_interval).abs() <= 1.0);
+    assert_eq!(s.sampling.prism_bottom, -0.5 * s.sampling.prism_height);
+    assert_eq!(
+        f64_column(&out, "phi_mean"),
+        f64_column(&out, "phi_centred_mean")
+    );
+    assert_ne!(
+        f64_column(&out, "phi_paper_mean"),
+        f64_column(&out, "phi_mean")
+    );
     // The flow series' net counts: every crossing from the opening to the last whole interval.
     let fi = s.sampling.flow_interval;
     let n = sum_i64(&out, "flow.parquet", "count");

@@ -234,6 +234,33 @@ fn staged_fill_stiffens_to_the_scene() {
     std::fs::remove_dir_all(out2).unwrap();
 }
 
+/// `fill.soft_ke_threshold` ends the softened stages at their own, lower threshold and the last
+/// one at `fill.ke_threshold`: each stage's logged kinetic energy is below its threshold, and
+/// the first stage ends no earlier than with the scene's threshold alone (the two fills are the
+/// same trajectory until the looser one stops).
+#[test]
+fn softened_stages_settle_to_their_own_threshold() {
+    let mut s = micro();
+    s.fill.soften = 16.0;
+    s.fill.stages = 2;
+    s.validate().unwrap();
+    let (a, b) = (tmp("soft-a"), tmp("soft-b"));
+    let loose = fill(&s, &RunOptions::new(&a), false).unwrap();
+    let soft = s.fill.ke_threshold / 20.0;
+    s.fill.soft_ke_threshold = Some(soft);
+    s.validate().unwrap();
+    let strict = fill(&s, &RunOptions::new(&b), false).unwrap();
+    assert_eq!(strict["complete"], true, "{}", strict["status"]);
+    let stages = strict["stages"].as_array().unwrap();
+    let ke = |x: &serde_json::Value| x["ke_per_particle"].as_f64().unwrap();
+    assert!(ke(&stages[0]) < soft && ke(&stages[1]) < soft, "{stages:?}");
+    assert!(ke(&stages[2]) < s.fill.ke_threshold, "{stages:?}");
+    let end0 = |f: &serde_json::Value| f["stages"][0]["t_end"].as_f64().unwrap();
+    assert!(end0(&strict) >= end0(&loose));
+    std::fs::remove_dir_all(a).unwrap();
+    std::fs::remove_dir_all(b).unwrap();
+}
+
 /// Checkpoints by wall clock, and a checkpoint of another format refused with a clear message.
 #[test]
 fn wall_clock_checkpoints_and_old_formats() {

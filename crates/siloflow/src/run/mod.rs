@@ -174,8 +174,15 @@ fn times_and_directions(crossings: &[CrossingRec]) -> (Vec<f64>, Vec<i8>) {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 struct SnapshotRec {
     time: f64,
+    /// φ per bin in the scene's prism.
     phi: Vec<f64>,
     columns: Vec<u32>,
+    /// φ per bin in the paper's prism (z ∈ [0, h]) and in the one centred on the plane (empty in
+    /// a checkpoint of a siloflow that measured the scene's prism only).
+    #[serde(default)]
+    phi_paper: Vec<f64>,
+    #[serde(default)]
+    phi_centred: Vec<f64>,
 }
 
 /// Which rule ended each phase, and the wall time each took.
@@ -236,6 +243,13 @@ struct DriverState {
     crossings: Vec<CrossingRec>,
     snapshots: Vec<SnapshotRec>,
     next_snapshot: f64,
+    /// The flux decomposition's φ snapshots, one every `sampling.correlation_interval` during
+    /// sampling, at the middle of each interval.
+    #[serde(default)]
+    fine: Vec<SnapshotRec>,
+    /// When the next of them is due, s (f64::MAX: none).
+    #[serde(default = "never")]
+    next_fine: f64,
     /// Next check of the stop rules and the clog test (every `sampling.flow_interval`), s.
     next_check: f64,
     next_checkpoint: f64,
@@ -268,6 +282,10 @@ struct DriverState {
     /// that recorded downward crossings only; such a discharge is not resumed).
     #[serde(default)]
     net_crossings: bool,
+}
+
+fn never() -> f64 {
+    f64::MAX
 }
 
 /// A run error: bad input (exit code 2) or a failure while running.
@@ -404,6 +422,8 @@ impl DriverState {
             crossings: Vec::new(),
             snapshots: Vec::new(),
             next_snapshot: f64::MAX,
+            fine: Vec::new(),
+            next_fine: f64::MAX,
             next_check: f64::MAX,
             next_checkpoint: scene.output.checkpoint_interval,
             next_particle_snapshot: if scene.output.particle_snapshot_interval > 0.0 {
@@ -813,7 +833,16 @@ impl<'a> Driver<'a> {
         let now = self.sim.time();
         let ke = fill::settling_energy(&self.sim, scene.fill.settle_below_top);
         let first = stage == 0;
-        let settled = ke < scene.fill.ke_threshold
+        let last = stage as usize + 1 == stages.len();
+        let threshold = if last {
+            scene.fill.ke_threshold
+        } else {
+            scene
+                .fill
+                .soft_ke_threshold
+                .unwrap_or(scene.fill.ke_threshold)
+        };
+        let settled = ke < threshold
             && if first {
                 now > 0.05
             } else {
@@ -966,7 +995,7 @@ impl<'a> Driver<'a> {
             .min(until)
             .min(self.next_output_time());
         if self.st.phase == Phase::Sampling {
-            next = next.min(self.st.next_snapshot);
+            next = next.min(self.st.next_snapshot).min(self.st.next_fine);
         }
         let steps = self.steps_to(next).min(scene.guard.interval_steps);
         let radius = scene.particles.radius;
@@ -1007,6 +1036,16 @@ impl<'a> Driver<'a> {
             self.st.timing.packing_s += t0.elapsed().as_secs_f64();
             self.st.max_overlap_ratio = self.st.max_overlap_ratio.max(self.sim.max_overlap_ratio());
             self.st.next_snapshot += scene.sampling.snapshot_interval;
+        }
+        if self.st.phase == Phase::Sampling && now >= self.st.next_fine - 0.5 * dt {
+            let t0 = Instant::now();
+            if let Some(s) = self.sampler.packing(&self.sim)? {
+                self.st.fine.push(s);
+            }
+            self.st.timing.packing_s += t0.elapsed().as_secs_f64();
+            while self.st.next_fine <= now + 0.5 * dt {
+                self.st.next_fine += scene.sampling.correlation_interval;
+            }
         }
         let due = now >= self.st.next_check - 0.5 * dt;
         if due {
@@ -1073,6 +1112,10 @@ impl<'a> Driver<'a> {
                     }
                     st.timing.packing_s += t0.elapsed().as_secs_f64();
                     st.next_snapshot = now + scene.sampling.snapshot_interval;
+                    let fine = scene.sampling.correlation_interval;
+                    if fine > 0.0 && scene.outlet.radius > 0.0 {
+                        st.next_fine = now + 0.5 * fine;
+                    }
                 }
             }
             Phase::Sampling => {

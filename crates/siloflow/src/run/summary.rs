@@ -18,26 +18,48 @@ use dem_sampling as ds;
 use serde_json::json;
 use std::path::Path;
 
-/// The outlet plane and, with an outlet, the prism grid and radial bins.
+/// The outlet plane and, with an outlet, the prisms and radial bins.
 pub struct Sampler {
     pub plane: ds::OutletPlane,
-    grid: Option<ds::PrismGrid>,
+    prisms: Option<Prisms>,
     bins: Option<ds::RadialBins>,
+}
+
+/// The scene's prism (`sampling.prism_bottom`: feeds φ(r), φ(0) and the fits) and the two
+/// named positions every snapshot also measures: the paper's, its base on the outlet plane
+/// (z ∈ [0, h]), and the one centred on the plane where the velocities are measured
+/// (z ∈ [−h/2, h/2]).
+struct Prisms {
+    scene: ds::PrismGrid,
+    paper: ds::PrismGrid,
+    centred: ds::PrismGrid,
+}
+
+/// Where the scene's prism sits relative to the two named ones (to compute each φ once).
+fn same_grid(a: &ds::PrismGrid, b: &ds::PrismGrid) -> bool {
+    a.z_lo() == b.z_lo() && a.z_hi() == b.z_hi()
 }
 
 impl Sampler {
     pub fn new(scene: &Scene) -> Result<Self, RunError> {
         let s = &scene.sampling;
-        let (grid, bins) = if scene.outlet.radius > 0.0 {
-            (
-                Some(ds::PrismGrid::around_outlet(
+        let (prisms, bins) = if scene.outlet.radius > 0.0 {
+            let grid = |bottom: f64| {
+                ds::PrismGrid::around_outlet(
                     0.0,
                     0.0,
                     scene.outlet.radius,
-                    s.prism_bottom,
+                    bottom,
                     s.prism_height,
                     s.column_width,
-                )?),
+                )
+            };
+            (
+                Some(Prisms {
+                    scene: grid(s.prism_bottom)?,
+                    paper: grid(0.0)?,
+                    centred: grid(-0.5 * s.prism_height)?,
+                }),
                 Some(ds::RadialBins::equal_width(
                     scene.outlet.radius,
                     s.radial_bins,
@@ -48,42 +70,60 @@ impl Sampler {
         };
         Ok(Sampler {
             plane: ds::OutletPlane::new(0.0, 0.0, 0.0)?,
-            grid,
+            prisms,
             bins,
         })
     }
 
-    /// Volume-fraction snapshot of the prism.
+    /// Volume-fraction snapshot of the scene's prism and of the paper's and the centred one.
     pub fn packing(&self, sim: &Simulation) -> Result<Option<SnapshotRec>, RunError> {
-        let (Some(grid), Some(bins)) = (&self.grid, &self.bins) else {
+        let (Some(prisms), Some(bins)) = (&self.prisms, &self.bins) else {
             return Ok(None);
         };
-        let p = sim.particles();
-        let mut centres = Vec::new();
-        let mut radii = Vec::new();
-        for (x, &r) in p.pos.iter().zip(&p.radius) {
-            if x.z + r > grid.z_lo()
-                && x.z - r < grid.z_hi()
-                && x.x + r > grid.x_min()
-                && x.x - r < grid.x_max()
-                && x.y + r > grid.y_min()
-                && x.y - r < grid.y_max()
-            {
-                centres.push([x.x, x.y, x.z]);
-                radii.push(r);
-            }
-        }
-        let mut vol = grid.zeroed_columns();
-        ds::solid_volume_per_column(grid, &centres, &radii, &mut vol)?;
-        let mut frac = grid.zeroed_columns();
-        ds::column_fractions(grid, &vol, &mut frac)?;
-        let prof = ds::phi_profile(grid, &frac, 0.0, 0.0, bins)?;
+        let scene = phi_of(&prisms.scene, bins, sim)?;
+        let of = |g: &ds::PrismGrid| -> Result<Vec<f64>, RunError> {
+            Ok(if same_grid(g, &prisms.scene) {
+                scene.phi.clone()
+            } else {
+                phi_of(g, bins, sim)?.phi
+            })
+        };
         Ok(Some(SnapshotRec {
             time: sim.time(),
-            phi: prof.phi,
-            columns: prof.columns.iter().map(|&c| c as u32).collect(),
+            phi_paper: of(&prisms.paper)?,
+            phi_centred: of(&prisms.centred)?,
+            phi: scene.phi,
+            columns: scene.columns.iter().map(|&c| c as u32).collect(),
         }))
     }
+}
+
+/// φ(r) of one prism: the exact solid volume of the spheres in each column, binned by radius.
+fn phi_of(
+    grid: &ds::PrismGrid,
+    bins: &ds::RadialBins,
+    sim: &Simulation,
+) -> Result<ds::ColumnProfile, RunError> {
+    let p = sim.particles();
+    let mut centres = Vec::new();
+    let mut radii = Vec::new();
+    for (x, &r) in p.pos.iter().zip(&p.radius) {
+        if x.z + r > grid.z_lo()
+            && x.z - r < grid.z_hi()
+            && x.x + r > grid.x_min()
+            && x.x - r < grid.x_max()
+            && x.y + r > grid.y_min()
+            && x.y - r < grid.y_max()
+        {
+            centres.push([x.x, x.y, x.z]);
+            radii.push(r);
+        }
+    }
+    let mut vol = grid.zeroed_columns();
+    ds::solid_volume_per_column(grid, &centres, &radii, &mut vol)?;
+    let mut frac = grid.zeroed_columns();
+    ds::column_fractions(grid, &vol, &mut frac)?;
+    Ok(ds::phi_profile(grid, &frac, 0.0, 0.0, bins)?)
 }
 
 /// What [`finish`] summarises.
@@ -180,6 +220,9 @@ pub fn finish(scene: &Scene, f: &Finished<'_>, out: &Path) -> Result<serde_json:
     let mut v0 = (f64::NAN, f64::NAN);
     let mut phi0 = (f64::NAN, f64::NAN);
     let mut w_prof = (f64::NAN, f64::NAN);
+    let mut w_prof_paper = (f64::NAN, f64::NAN);
+    let mut w_prof_centred = (f64::NAN, f64::NAN);
+    let mut decomposition = serde_json::Value::Null;
     if let Some(bins) = &sampler_bins(scene)? {
         let nb = bins.nbins();
         let vp = ds::velocity_profile(&window, bins)?;
@@ -199,8 +242,14 @@ pub fn finish(scene: &Scene, f: &Finished<'_>, out: &Path) -> Result<serde_json:
             .iter()
             .filter(|s| s.time >= t_sample - 1e-9 && s.time <= t_end + 1e-9)
             .collect();
+        let mut acc_paper = ds::ProfileAccumulator::new(nb)?;
+        let mut acc_centred = ds::ProfileAccumulator::new(nb)?;
         for s in &in_window {
             acc.add(&s.phi)?;
+            if s.phi_paper.len() == nb && s.phi_centred.len() == nb {
+                acc_paper.add(&s.phi_paper)?;
+                acc_centred.add(&s.phi_centred)?;
+            }
         }
         let (pm, pse, pc) = (acc.mean(), acc.standard_error(), acc.counts());
         phi0 = (pm[0], pse[0]);
@@ -209,18 +258,40 @@ pub fn finish(scene: &Scene, f: &Finished<'_>, out: &Path) -> Result<serde_json:
                 .map(|x| if x.is_finite() { *x } else { 0.0 })
                 .collect::<Vec<_>>()
         };
-        if !window.is_empty() && !in_window.is_empty() {
-            if let Ok(f) = ds::w_from_profiles(
+        let w_of = |phi: &[f64], se: &[f64]| -> (f64, f64) {
+            if window.is_empty() || in_window.is_empty() {
+                return (f64::NAN, f64::NAN);
+            }
+            ds::w_from_profiles(
                 bins.edges(),
-                &clean(&pm),
-                &clean(&pse),
+                &clean(phi),
+                &clean(se),
                 &clean(&vp.mean),
                 &clean(&vp.se),
                 scene.material.density,
-            ) {
-                w_prof = (f.w, f.se);
+            )
+            .map_or((f64::NAN, f64::NAN), |f| (f.w, f.se))
+        };
+        w_prof = w_of(&pm, &pse);
+        let paper = (acc_paper.mean(), acc_paper.standard_error());
+        let centred = (acc_centred.mean(), acc_centred.standard_error());
+        w_prof_paper = w_of(&paper.0, &paper.1);
+        w_prof_centred = w_of(&centred.0, &centred.1);
+        decomposition = flux_decomposition_json(
+            scene,
+            &st.fine,
+            &window,
+            bins,
+            (t_sample, t_end),
+            mass,
+            block_len,
+        )?;
+        let phi_v_cov: Vec<f64> = match decomposition.get("covariance_per_bin") {
+            Some(serde_json::Value::Array(c)) if c.len() == nb => {
+                c.iter().map(|x| x.as_f64().unwrap_or(f64::NAN)).collect()
             }
-        }
+            _ => vec![f64::NAN; nb],
+        };
         profiles = Profiles {
             edges: bins.edges().to_vec(),
             v_mean: vp.mean.clone(),
@@ -229,6 +300,11 @@ pub fn finish(scene: &Scene, f: &Finished<'_>, out: &Path) -> Result<serde_json:
             phi_mean: pm,
             phi_se: pse,
             phi_snapshots: pc.iter().map(|&c| c as u64).collect(),
+            phi_paper_mean: paper.0,
+            phi_paper_se: paper.1,
+            phi_centred_mean: centred.0,
+            phi_centred_se: centred.1,
+            phi_v_cov,
         };
     }
     // Tables.
@@ -269,6 +345,28 @@ pub fn finish(scene: &Scene, f: &Finished<'_>, out: &Path) -> Result<serde_json:
         ids.dedup();
         ids.len()
     };
+    let results = json!({
+        "w_kg_s": nan_to_null(w),
+        "w_se_kg_s": nan_to_null(w_se),
+        "w_down_only_kg_s": nan_to_null(w_down),
+        "upward_crossings": upward,
+        "w_block_length_s": nan_to_null(block_len),
+        "w_from_profiles_kg_s": nan_to_null(w_prof.0),
+        "w_from_profiles_se_kg_s": nan_to_null(w_prof.1),
+        "w_from_profiles_paper_prism_kg_s": nan_to_null(w_prof_paper.0),
+        "w_from_profiles_paper_prism_se_kg_s": nan_to_null(w_prof_paper.1),
+        "w_from_profiles_centred_prism_kg_s": nan_to_null(w_prof_centred.0),
+        "w_from_profiles_centred_prism_se_kg_s": nan_to_null(w_prof_centred.1),
+        "flux_decomposition": decomposition,
+        "v0_m_s": nan_to_null(v0.0),
+        "v0_se_m_s": nan_to_null(v0.1),
+        "sqrt_2gR_m_s": (2.0 * g * scene.outlet.radius).sqrt(),
+        "phi0": nan_to_null(phi0.0),
+        "phi0_se": nan_to_null(phi0.1),
+        "packing_snapshots": st.snapshots.iter().filter(|s| s.time >= t_sample - 1e-9 && s.time <= t_end + 1e-9).count(),
+        "steady_state": steady,
+        "beverloo_w_kg_s": d.beverloo_w,
+    });
     let summary = json!({
         "siloflow_version": env!("CARGO_PKG_VERSION"),
         "complete": complete,
@@ -309,23 +407,7 @@ pub fn finish(scene: &Scene, f: &Finished<'_>, out: &Path) -> Result<serde_json:
         "reinsertions": st.reinsertions,
         "particles_at_end": sim.particles().len(),
         "distinct_ids_at_end": distinct_ids,
-        "results": {
-            "w_kg_s": nan_to_null(w),
-            "w_se_kg_s": nan_to_null(w_se),
-            "w_down_only_kg_s": nan_to_null(w_down),
-            "upward_crossings": upward,
-            "w_block_length_s": nan_to_null(block_len),
-            "w_from_profiles_kg_s": nan_to_null(w_prof.0),
-            "w_from_profiles_se_kg_s": nan_to_null(w_prof.1),
-            "v0_m_s": nan_to_null(v0.0),
-            "v0_se_m_s": nan_to_null(v0.1),
-            "sqrt_2gR_m_s": (2.0 * g * scene.outlet.radius).sqrt(),
-            "phi0": nan_to_null(phi0.0),
-            "phi0_se": nan_to_null(phi0.1),
-            "packing_snapshots": st.snapshots.iter().filter(|s| s.time >= t_sample - 1e-9 && s.time <= t_end + 1e-9).count(),
-            "steady_state": steady,
-            "beverloo_w_kg_s": d.beverloo_w,
-        },
+        "results": results,
         "error_budget": {
             "dt_over_tc": d.t_c_pp.map(|tc| scene.run.dt / tc),
             "steps_per_contact": d.steps_per_contact,
@@ -362,4 +444,64 @@ fn sampler_bins(scene: &Scene) -> Result<Option<ds::RadialBins>, RunError> {
     } else {
         None
     })
+}
+
+/// `run.json`'s `flux_decomposition` ([`ds::flux_decomposition`]) from the fine φ snapshots in
+/// the window: every term with its batch-means SE, in kg/s; null without an outlet or with
+/// fewer than 4 snapshots. The batches are as long as W's blocking length (at least 2, at most
+/// 16 of them, and at least 2 snapshots each); without a blocking length, 8.
+fn flux_decomposition_json(
+    scene: &Scene,
+    fine: &[SnapshotRec],
+    window: &[ds::Crossing],
+    bins: &ds::RadialBins,
+    (t0, t1): (f64, f64),
+    mass: f64,
+    block_len: f64,
+) -> Result<serde_json::Value, RunError> {
+    let nb = bins.nbins();
+    let snaps: Vec<ds::PrismPair<'_>> = fine
+        .iter()
+        .filter(|s| s.time >= t0 && s.time < t1)
+        .filter(|s| s.phi_paper.len() == nb && s.phi_centred.len() == nb)
+        .map(|s| ds::PrismPair {
+            time: s.time,
+            phi_paper: &s.phi_paper,
+            phi_centred: &s.phi_centred,
+        })
+        .collect();
+    if snaps.len() < 4 || t1 <= t0 || !t1.is_finite() || !t0.is_finite() {
+        return Ok(serde_json::Value::Null);
+    }
+    let by_blocking = if block_len.is_finite() && block_len > 0.0 {
+        ((t1 - t0) / block_len).floor() as usize
+    } else {
+        8
+    };
+    let batches = by_blocking.clamp(2, 16).min(snaps.len() / 2);
+    let d = ds::flux_decomposition(
+        window,
+        &snaps,
+        bins,
+        (t0, t1),
+        mass,
+        scene.material.density,
+        batches,
+    )?;
+    let term = |t: ds::Term| json!({"kg_s": nan_to_null(t.value), "se_kg_s": nan_to_null(t.se)});
+    Ok(json!({
+        "w_counted": term(d.w_counted),
+        "w_paper_estimate": term(d.w_paper),
+        "w_centred_estimate": term(d.w_centred),
+        "position": term(d.position),
+        "weighting": term(d.weighting),
+        "correlation": term(d.correlation),
+        "residual": term(d.residual),
+        // Public sign convention: v negative downwards, so cov(φ, v_z) = −cov(φ, u).
+        "covariance_per_bin": d.covariance.iter().map(|c| nan_to_null(-c)).collect::<Vec<_>>(),
+        "phi_plane_per_bin": d.phi_plane.iter().map(|&p| nan_to_null(p)).collect::<Vec<_>>(),
+        "intervals": d.intervals,
+        "batches": d.batches,
+        "interval_s": scene.sampling.correlation_interval,
+    }))
 }
