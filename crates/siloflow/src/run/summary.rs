@@ -223,9 +223,18 @@ pub fn finish(scene: &Scene, f: &Finished<'_>, out: &Path) -> Result<serde_json:
     let mut w_prof_paper = (f64::NAN, f64::NAN);
     let mut w_prof_centred = (f64::NAN, f64::NAN);
     let mut decomposition = serde_json::Value::Null;
+    let mut profile_se = json!({"method": "independent samples"});
     if let Some(bins) = &sampler_bins(scene)? {
         let nb = bins.nbins();
-        let vp = ds::velocity_profile(&window, bins)?;
+        let mut vp = ds::velocity_profile(&window, bins)?;
+        // Batch means as long as W's blocking length (docs/physics.md, statistics).
+        let batching = ProfileBatches::new(t_sample, t_end, block_len);
+        let batched = batching.and_then(|b| {
+            ds::BatchedVelocity::new(&window, bins, (t_sample, t_end), b.batches).ok()
+        });
+        if let Some(bv) = &batched {
+            vp.se = bv.se_per_bin();
+        }
         // v(0): the innermost bins holding at least 50 net crossings (at most a quarter of R, where
         // √(1 − (r/R)²) stays within 1.6 % of 1).
         let kmax = (nb / 4).max(1);
@@ -234,7 +243,7 @@ pub fn finish(scene: &Scene, f: &Finished<'_>, out: &Path) -> Result<serde_json:
             k += 1;
         }
         if let Ok(c) = vp.central(k) {
-            v0 = (c.mean, c.se);
+            v0 = (c.mean, batched.as_ref().map_or(c.se, |bv| bv.se(0..k)));
         }
         let mut acc = ds::ProfileAccumulator::new(nb)?;
         let in_window: Vec<&SnapshotRec> = st
@@ -251,7 +260,37 @@ pub fn finish(scene: &Scene, f: &Finished<'_>, out: &Path) -> Result<serde_json:
                 acc_centred.add(&s.phi_centred)?;
             }
         }
-        let (pm, pse, pc) = (acc.mean(), acc.standard_error(), acc.counts());
+        let (pm, mut pse, pc) = (acc.mean(), acc.standard_error(), acc.counts());
+        let mut paper = (acc_paper.mean(), acc_paper.standard_error());
+        let mut centred = (acc_centred.mean(), acc_centred.standard_error());
+        if let Some(b) = batching {
+            let batches = b.batches.min(in_window.len());
+            let series = |f: fn(&SnapshotRec) -> &Vec<f64>| -> Option<Vec<f64>> {
+                let v: Vec<&[f64]> = in_window
+                    .iter()
+                    .map(|s| f(s).as_slice())
+                    .filter(|v| v.len() == nb)
+                    .collect();
+                (v.len() == in_window.len())
+                    .then(|| ds::snapshot_batch_se(&v, batches).ok())
+                    .flatten()
+            };
+            if let Some(se) = series(|s| &s.phi) {
+                pse = se;
+            }
+            if let Some(se) = series(|s| &s.phi_paper) {
+                paper.1 = se;
+            }
+            if let Some(se) = series(|s| &s.phi_centred) {
+                centred.1 = se;
+            }
+            profile_se = json!({
+                "method": "batch means",
+                "batch_length_s": (t_end - t_sample) / b.batches as f64,
+                "v_batches": b.batches,
+                "phi_batches": batches,
+            });
+        }
         phi0 = (pm[0], pse[0]);
         let clean = |v: &[f64]| {
             v.iter()
@@ -273,8 +312,6 @@ pub fn finish(scene: &Scene, f: &Finished<'_>, out: &Path) -> Result<serde_json:
             .map_or((f64::NAN, f64::NAN), |f| (f.w, f.se))
         };
         w_prof = w_of(&pm, &pse);
-        let paper = (acc_paper.mean(), acc_paper.standard_error());
-        let centred = (acc_centred.mean(), acc_centred.standard_error());
         w_prof_paper = w_of(&paper.0, &paper.1);
         w_prof_centred = w_of(&centred.0, &centred.1);
         decomposition = flux_decomposition_json(
@@ -358,6 +395,7 @@ pub fn finish(scene: &Scene, f: &Finished<'_>, out: &Path) -> Result<serde_json:
         "w_from_profiles_centred_prism_kg_s": nan_to_null(w_prof_centred.0),
         "w_from_profiles_centred_prism_se_kg_s": nan_to_null(w_prof_centred.1),
         "flux_decomposition": decomposition,
+        "profile_se": profile_se,
         "v0_m_s": nan_to_null(v0.0),
         "v0_se_m_s": nan_to_null(v0.1),
         "sqrt_2gR_m_s": (2.0 * g * scene.outlet.radius).sqrt(),
@@ -504,4 +542,27 @@ fn flux_decomposition_json(
         "batches": d.batches,
         "interval_s": scene.sampling.correlation_interval,
     }))
+}
+
+/// How the profiles' SEs are batched: B batches of the sampling window, as long as W's blocking
+/// length (the flow's correlation time), 2 ≤ B ≤ 32; without a blocking length (fewer than 64
+/// crossings), none, and the SEs treat the samples as independent.
+#[derive(Debug, Clone, Copy)]
+struct ProfileBatches {
+    batches: usize,
+}
+
+impl ProfileBatches {
+    fn new(t0: f64, t1: f64, block_len: f64) -> Option<Self> {
+        if !(t0.is_finite()
+            && t1.is_finite()
+            && t1 > t0
+            && block_len.is_finite()
+            && block_len > 0.0)
+        {
+            return None;
+        }
+        let batches = ((t1 - t0) / block_len).floor().clamp(2.0, 32.0) as usize;
+        Some(Self { batches })
+    }
 }
