@@ -413,14 +413,14 @@ def test_load_run_and_sweep_table(tmp_path):
     run = runs[0]
     assert run.complete and run.g == pytest.approx(G) and run.d == pytest.approx(2 * R_P)
     assert run.window == (1.0, 2.0) and run.radial_bins == 14
-    assert run.crossings is not None and run.crossings["time"].min() < 1.0
+    assert run.has("crossings") and run.frame("crossings")["time"].min() < 1.0
     vp = run.velocity_profile()
-    assert vp.height == 14 and int(vp["count"].sum()) == run.crossings.filter(pl.col("time") >= 1.0).height
+    assert vp.height == 14 and int(vp["count"].sum()) == run.frame("crossings").filter(pl.col("time") >= 1.0).height
     sw = A.sweep_table(runs)
     assert sw.columns[:11] == ["R", "R_over_d", "W", "W_se", "W_prof", "W_prof_se", "v0", "v0_se", "phi0", "phi0_se", "sqrt_2gR"]
     assert sw["R"].is_sorted() and (sw["v0"] > 0).all()
     assert sw["R_over_d"].to_list() == pytest.approx([3.5, 4.5, 5.5])
-    v, phi = A.split_profiles(run.profiles)
+    v, phi = A.split_profiles(run.profiles())
     assert (v["v"] > 0).all() and "phi" in phi.columns
 
 
@@ -454,6 +454,6 @@ def test_analyze_synthetic_sweep_recovers_the_paper_scalings(tmp_path):
     within(a.phi0_fit, "phi_inf", truth.phi_inf, k=5)
     C, Ce = a.w_eq3["C"], a.w_eq3.extra["C_err_total"]
     assert abs(C - truth.C()) < 4 * Ce
-    cp, ce = a.eq3_constant_from_profiles
+    cp, ce = a.eq3_constant_from_profiles.value, a.eq3_constant_from_profiles.se
     assert abs(cp - truth.C()) < 4 * ce
     assert {"v0_fit", "phi0_fit", "nu_v_R", "nu_phi_R"} <= set(a.sweep.columns)

@@ -52,11 +52,18 @@ def _row(table: pl.DataFrame, knob: str, level: float | None = None) -> dict:
 
 
 def test_names_import_both_ways():
-    # The package may bind `siloflow.converge` to the function; the function then carries the
-    # module's names, so `import siloflow.converge as cv` works either way.
-    assert study is converge
+    # `siloflow.converge` is the package (not a function shadowing it), and calling it runs the
+    # study: `siloflow.converge(scene, out, ...)` and `import siloflow.converge as cv` both work.
+    import types
+
+    assert isinstance(cv, types.ModuleType) and sf.converge is cv
+    assert study is converge and cv.converge is converge
+    assert callable(sf.converge)
     for name in ("contact_study", "main", "window_results", "error_parts", "converge"):
-        assert getattr(cv, name) is getattr(converge, name)
+        assert getattr(cv, name) is getattr(sf.converge, name)
+    assert sf.contact_study is contact_study
+    with pytest.raises(ValueError, match="invalid knob"):
+        sf.converge(SCENES / "tiny_R04.toml", "unused", knobs=("colour",))
 
 
 def test_study_writes_its_files_and_table(micro_study):
@@ -118,18 +125,19 @@ def test_a_shorter_run_is_the_window_of_the_longer_one(micro_study, micro_run):
 
 def test_error_decomposition():
     # Independent runs: sigma = sqrt(se^2 + se_ref^2); nested: sqrt(|se^2 - se_ref^2|).
-    t, s, y = error_parts(10.5, 0.3, 10.0, 0.4)
-    assert t == pytest.approx(0.05) and s == pytest.approx(0.05) and y == 0.0
-    t, s, y = error_parts(11.0, 0.3, 10.0, 0.4)
-    assert t == pytest.approx(0.1) and s == pytest.approx(0.05)
-    assert y == pytest.approx(math.sqrt(0.1**2 - 0.05**2))
-    t, s, y = error_parts(11.0, 0.5, 10.0, 0.4, nested=True)
-    assert s == pytest.approx(0.03)
-    assert t**2 == pytest.approx(s**2 + y**2)
-    assert error_parts(-1.1, 0.01, -1.0, 0.01)[0] == pytest.approx(0.1)  # relative to |q_ref|
-    assert all(math.isnan(v) for v in error_parts(math.nan, 0.1, 1.0, 0.1))
-    t, s, y = error_parts(1.1, math.nan, 1.0, 0.1)
-    assert t == pytest.approx(0.1) and math.isnan(s) and math.isnan(y)
+    e = error_parts(10.5, 0.3, 10.0, 0.4)
+    assert e.total == pytest.approx(0.05) and e.stat == pytest.approx(0.05) and e.sys == 0.0
+    e = error_parts(11.0, 0.3, 10.0, 0.4)
+    assert e.total == pytest.approx(0.1) and e.stat == pytest.approx(0.05)
+    assert e.sys == pytest.approx(math.sqrt(0.1**2 - 0.05**2))
+    e = error_parts(11.0, 0.5, 10.0, 0.4, nested=True)
+    assert e.stat == pytest.approx(0.03)
+    assert e.total**2 == pytest.approx(e.stat**2 + e.sys**2)
+    assert error_parts(-1.1, 0.01, -1.0, 0.01).total == pytest.approx(0.1)  # relative to |q_ref|
+    e = error_parts(math.nan, 0.1, 1.0, 0.1)
+    assert all(math.isnan(v) for v in (e.total, e.stat, e.sys))
+    e = error_parts(1.1, math.nan, 1.0, 0.1)
+    assert e.total == pytest.approx(0.1) and math.isnan(e.stat) and math.isnan(e.sys)
 
 
 def test_error_identities_hold_in_the_table(micro_study):

@@ -74,8 +74,8 @@ def test_restitution_and_contact_time_match_the_spring_dashpot(e, wall):
     _, t_c, _ = mat.contact_times(m_eff)
     omega0 = math.sqrt(mat.kn / m_eff)
     bounds = contact_error_bounds(e, omega0 * DT)
-    assert abs(e_meas - e) <= bounds["e"], (e_meas, e, bounds)
-    assert abs(t_meas - t_c) <= DT + t_c * bounds["t_c"] + 1e-15, (t_meas, t_c)
+    assert abs(e_meas - e) <= bounds.e, (e_meas, e, bounds)
+    assert abs(t_meas - t_c) <= DT + t_c * bounds.t_c + 1e-15, (t_meas, t_c)
 
 
 def _slope_acceleration(theta_deg: float, mu: float) -> float:

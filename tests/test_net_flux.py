@@ -19,7 +19,8 @@ import polars as pl
 import pytest
 
 from siloflow import analysis as A
-from siloflow.converge import _directed_mean_se, blocking_analysis, window_results
+from siloflow.analysis.pipeline import _run_w
+from siloflow.converge.window import _directed_mean_se, blocking_analysis, window_results
 from synthetic_runs import R_P, make_run
 
 REL = 1e-12
@@ -94,7 +95,7 @@ def test_directed_mean_matches_the_engine_definition():
     assert se == pytest.approx(math.sqrt(4 / 3 * (2 * 0.25**2 + 2 * 0.875**2)) / 2, rel=REL)
     assert all(math.isnan(x) for x in _directed_mean_se(np.array([0.5]), np.array([-1])))
     b = blocking_analysis(np.array([0.1, 0.2, 0.3, 0.6]), 2.0, 0.0, 1.0, 4, 4, np.array([1, -1, 1, 1]))
-    assert b["count"] == 2 and b["w"] == pytest.approx(4.0, rel=REL)
+    assert b.count == 2 and b.w == pytest.approx(4.0, rel=REL)
 
 
 def test_window_results_and_profiles_are_net(tmp_path):
@@ -123,9 +124,9 @@ def test_window_results_and_profiles_are_net(tmp_path):
     summary["results"].pop("w_kg_s")
     (run / "run.json").write_text(json.dumps(summary))
     loaded = A.load_run(run)
-    w, se = A._run_w(loaded)
+    w = _run_w(loaded)
     t0, t1 = window
     inw = more.filter((pl.col("time") >= t0) & (pl.col("time") <= t1))
     net = int(inw["direction"].cast(pl.Int64).sum())
-    assert w == pytest.approx(loaded.particle_mass * net / (t1 - t0), rel=REL)
-    assert se == pytest.approx(loaded.particle_mass * math.sqrt(inw.height) / (t1 - t0), rel=REL)
+    assert w.value == pytest.approx(loaded.particle_mass * net / (t1 - t0), rel=REL)
+    assert w.se == pytest.approx(loaded.particle_mass * math.sqrt(inw.height) / (t1 - t0), rel=REL)

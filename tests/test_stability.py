@@ -100,7 +100,7 @@ def test_very_stiff_contact_keeps_its_restitution():
     sim.step(200)
     vz = sim.particles().column("vz")[0].as_py()
     omega0 = math.sqrt(mat.kn / m)
-    tol = contact_error_bounds(e, omega0 * dt)["e"]
+    tol = contact_error_bounds(e, omega0 * dt).e
     assert abs(vz - e) <= tol
 
 

@@ -5,12 +5,14 @@ layer:
 
 * :class:`Material`, :class:`Scene` and :class:`Simulation` for generic scenes (planes,
   cylinders, plates with a hole, explicit particles), e.g. single-contact experiments;
-* :class:`Silo` and :class:`Run` for the paper's study from the same TOML scenes as the
-  ``siloflow run`` command;
+* :class:`Silo`, :class:`Settled` and :class:`Run` for the paper's study from the same TOML
+  scenes as the ``siloflow run`` command (:class:`Run` is also the run directory that
+  :mod:`siloflow.analysis` reads);
 * :mod:`siloflow.analysis` (profiles, collapses and fits with polars) and :mod:`siloflow.plots`
   (the paper's figures), and ``siloflow report`` on top of them;
-* :func:`converge`: error against run time over a ladder of cheaper settings
-  (``siloflow converge``), and :func:`contact_study`, the error order of a single contact.
+* :mod:`siloflow.converge`: error against run time over a ladder of cheaper settings
+  (``siloflow converge``; the package is callable, ``siloflow.converge(scene, out, ...)``), and
+  :func:`contact_study`, the error order of a single contact.
 
 Every table leaves the engine as Arrow (``pyarrow.Table``); units are SI and stored as each
 field's ``unit`` metadata.
@@ -18,13 +20,13 @@ field's ``unit`` metadata.
 
 from __future__ import annotations
 
+# siloflow.converge is the convergence study's package; it can be called like its function,
+# ``siloflow.converge(scene, out, ...)``. contact_study is its single-contact study.
+from siloflow import converge
 from siloflow._core import Material, Scene, __version__, contact_time, schemas
-from siloflow.simulation import Simulation
+from siloflow.converge import contact_study
 from siloflow.silo import Run, Settled, Silo
-
-# The convergence study: ``siloflow.converge(scene, out, ...)``; the function also carries the
-# module's public names, so ``siloflow.converge.contact_study`` works as well.
-from siloflow.converge import contact_study, converge  # noqa: E402
+from siloflow.simulation import Simulation
 
 __all__ = [
     "Material",

@@ -7,45 +7,19 @@ same parser, messages and exit codes as the cargo-built binary); ``report``, ``c
 
 from __future__ import annotations
 
-import argparse
 import sys
-from typing import Any, Callable, Optional, Sequence
+from collections.abc import Sequence
+from typing import Optional
 
+# The helpers every subcommand shares live in siloflow.cmdline (no import back into this module);
+# they are re-exported here for scripts that import them from siloflow.cli.
+from siloflow.cmdline import ArgumentParser, UsageError, run_subcommand
 
-class UsageError(Exception):
-    """Bad command-line input of a Python subcommand (exit code 2, one line on stderr)."""
-
-
-class ArgumentParser(argparse.ArgumentParser):
-    """argparse that raises :class:`UsageError` instead of exiting, so that a subcommand reports
-    every bad input the same way."""
-
-    def error(self, message: str) -> None:  # type: ignore[override]
-        raise UsageError(message)
-
-
-def run_subcommand(
-    parser: argparse.ArgumentParser, work: Callable[[Any], Optional[str]], argv: Optional[Sequence[str]]
-) -> int:
-    """Runs a Python subcommand: parses ``argv`` (default ``sys.argv[1:]``) with ``parser``,
-    calls ``work`` with the parsed arguments and prints the line it returns, if any. Returns 0 on
-    success, 2 with a one-line ``error: ...`` on stderr for bad input (and the exit code of
-    ``--help``)."""
-    try:
-        args = parser.parse_args(list(sys.argv[1:] if argv is None else argv))
-        message = work(args)
-    except SystemExit as e:  # --help
-        return int(e.code or 0) if not isinstance(e.code, str) else 2
-    except (UsageError, ValueError, OSError) as e:
-        msg = " ".join(str(e).split())
-        print(f"error: {msg}", file=sys.stderr)
-        return 2
-    if message:
-        print(message)
-    return 0
+__all__ = ["ArgumentParser", "UsageError", "entry", "main", "run_subcommand"]
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
+    """Runs ``siloflow ARGS...`` and returns its exit code."""
     args = list(sys.argv[1:] if argv is None else argv)
     if args and args[0] == "report":
         from siloflow.report import main as report_main

@@ -28,9 +28,10 @@ import math
 import re
 import sys
 import xml.etree.ElementTree as ET
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Optional, Sequence, Union
+from typing import Any, Optional, Union
 
 import meshio
 import numpy as np
@@ -95,7 +96,8 @@ class Snapshot:
     @property
     def speed(self) -> np.ndarray:
         """|v|, m/s."""
-        return np.sqrt(np.einsum("ij,ij->i", self.velocity, self.velocity))
+        speed: np.ndarray = np.sqrt(np.einsum("ij,ij->i", self.velocity, self.velocity))
+        return speed
 
 
 def read_geometry(run_dir: PathLike) -> Geometry:
@@ -269,7 +271,7 @@ def export_vtk(run_dir: PathLike, out: Optional[PathLike] = None, *, segments: i
 
 
 def _parser() -> Any:
-    from .cli import ArgumentParser
+    from .cmdline import ArgumentParser
 
     p = ArgumentParser(
         prog="siloflow export",
@@ -285,7 +287,7 @@ def _parser() -> Any:
 def main(argv: Optional[Sequence[str]] = None) -> int:
     """Entry point of ``siloflow export``: 0 on success, 2 with a one-line ``error: ...`` on
     stderr for bad input."""
-    from .cli import run_subcommand
+    from .cmdline import run_subcommand
 
     def work(args: Any) -> str:
         pvd = export_vtk(args.run_dir, args.out)

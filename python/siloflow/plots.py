@@ -2,14 +2,15 @@
 
 The figures are drawn with matplotlib's Agg canvas (no display, no change to the global
 backend). Each function takes an :class:`siloflow.analysis.Analysis`, a list of
-:class:`siloflow.analysis.Run`, or a list of run directories, writes one PNG and returns its path.
+:class:`siloflow.Run`, or a list of run directories, writes one PNG and returns its path.
 Velocities are drawn as the downward speed −v_z (the paper's Fig. 2 keeps the sign).
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Sequence, Union
+from typing import Any, Union
 
 import numpy as np
 from matplotlib.axes import Axes
@@ -80,7 +81,8 @@ def fig2(runs: RunsLike, path: str | Path) -> Path:
     fig, (ax1, ax2) = _new(2)
     cols = _colors(len(a.v_profiles))
     vc = a.v_collapse
-    for (R, df), c in zip(a.v_profiles, cols):
+    for prof, c in zip(a.v_profiles, cols):
+        R, df = prof.R, prof.table
         ok = np.isfinite(df["v"].to_numpy())
         r = df["r_mean"].to_numpy()[ok] if "r_mean" in df.columns else df["r_mid"].to_numpy()[ok]
         ax1.errorbar(r, df["v"].to_numpy()[ok], yerr=np.nan_to_num(df["v_se"].to_numpy()[ok]),
@@ -150,7 +152,8 @@ def fig3(runs: RunsLike, path: str | Path) -> Path:
     fig, (ax1, ax2) = _new(2)
     cols = _colors(len(a.phi_profiles))
     pc = a.phi_collapse
-    for (R, df), c in zip(a.phi_profiles, cols):
+    for prof, c in zip(a.phi_profiles, cols):
+        R, df = prof.R, prof.table
         ok = np.isfinite(df["phi"].to_numpy())
         ax1.errorbar(df["r_mid"].to_numpy()[ok], df["phi"].to_numpy()[ok],
                      yerr=np.nan_to_num(df["phi_se"].to_numpy()[ok]), fmt="s", ms=4, capsize=2,
@@ -190,11 +193,11 @@ def fig3(runs: RunsLike, path: str | Path) -> Path:
     if pc is not None:
         t = pc.tables["per_R"]
         ins = ax2.inset_axes((0.1, 0.1, 0.38, 0.36))
-        R = t["R"].to_numpy()
-        ins.errorbar(R, t["phi0"].to_numpy(), yerr=t["phi0_se"].to_numpy(), fmt="s", ms=3, color="k")
+        R_all = t["R"].to_numpy()
+        ins.errorbar(R_all, t["phi0"].to_numpy(), yerr=t["phi0_se"].to_numpy(), fmt="s", ms=3, color="k")
         pf = a.phi0_fit
         if pf is not None:
-            rr = np.linspace(0.8 * R.min(), 1.2 * R.max(), 200)
+            rr = np.linspace(0.8 * R_all.min(), 1.2 * R_all.max(), 200)
             ins.plot(rr, an.phi0_model(rr, pf["phi_inf"], pf["alpha"], pf["beta"]), "-", color="tab:red",
                      lw=1, label=f"φ∞ = {_fmt(pf['phi_inf'], pf.err('phi_inf'))}")
             ins.legend(fontsize=6, loc="lower right")
@@ -256,14 +259,14 @@ def fig_w(runs: RunsLike, path: str | Path) -> Path:
     ax1.text(0.98, 0.02, "skipped: " + ", ".join(sorted(an.FIT_NAMES.get(k, k) for k in a.skipped)) if a.skipped else "",
              transform=ax1.transAxes, ha="right", va="bottom", fontsize=6, color="0.4")
 
-    f = a.w_eq3_measured_phi0
-    if f is not None:
-        t = f.tables["per_R"]
+    fm = a.w_eq3_measured_phi0
+    if fm is not None:
+        t = fm.tables["per_R"]
         ax2.errorbar(t["R"].to_numpy(), t["reduced"].to_numpy(), yerr=t["reduced_se"].to_numpy(), fmt="o",
                      color="k", capsize=2, label="measured φ(0)")
-        ax2.axhline(f["C"], color="tab:red", lw=1, label=f"C = {_fmt(f['C'], f.err('C'))}")
+        ax2.axhline(fm["C"], color="tab:red", lw=1, label=f"C = {_fmt(fm['C'], fm.err('C'))}")
     if a.eq3_constant_from_profiles is not None:
-        cp, ce = a.eq3_constant_from_profiles
+        cp, ce = a.eq3_constant_from_profiles.value, a.eq3_constant_from_profiles.se
         ax2.axhspan(cp - ce, cp + ce, color="tab:green", alpha=0.25,
                     label=f"π√2 c / (1 + 1/ν_v + 1/ν_φ) = {_fmt(cp, ce)}")
     ax2.axhline(an.eq3_constant(NU_V_PAPER, NU_PHI_PAPER), color="0.5", ls="--", lw=1,

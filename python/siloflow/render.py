@@ -10,8 +10,9 @@ its cross-section, a disc of radius √(r² − y²) centred at (x, z), coloured
 from __future__ import annotations
 
 import sys
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Optional, Sequence, Union
+from typing import Any, Optional, Union
 
 import numpy as np
 
@@ -105,7 +106,7 @@ def render(run_dir: PathLike, png: Optional[PathLike] = None, snapshot: Optional
 
 
 def _parser() -> Any:
-    from .cli import ArgumentParser
+    from .cmdline import ArgumentParser
 
     p = ArgumentParser(
         prog="siloflow render",
@@ -121,7 +122,7 @@ def _parser() -> Any:
 def main(argv: Optional[Sequence[str]] = None) -> int:
     """Entry point of ``siloflow render``: 0 on success, 2 with a one-line ``error: ...`` on
     stderr for bad input."""
-    from .cli import run_subcommand
+    from .cmdline import run_subcommand
 
     def work(args: Any) -> str:
         return f"wrote {render(args.run_dir, args.png, args.snapshot)}"

@@ -19,15 +19,16 @@ from __future__ import annotations
 import json
 import math
 import sys
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Sequence, TextIO
+from typing import Any, TextIO
 
 import pyarrow as pa
 import pyarrow.parquet as pq
 
 from . import analysis as an
 from . import plots
-from .cli import ArgumentParser, run_subcommand
+from .cmdline import ArgumentParser, run_subcommand
 
 __all__ = ["report", "main", "summary_text"]
 
@@ -68,7 +69,7 @@ def _load(dirs: Sequence[str | Path]) -> list[an.Run]:
             raise ValueError(f"{p}: no such run directory")
         run = an.load_run(p, require_complete=True)
         for name in ("crossings", "packing"):
-            if getattr(run, name) is None:
+            if not run.has(name):
                 raise ValueError(f"{p}: {name}.parquet is missing")
         runs.append(run)
     return sorted(runs, key=lambda r: r.R)
@@ -93,7 +94,10 @@ def summary_text(a: an.Analysis) -> str:
     """A short plain-text summary of the fits (and of the fits that were skipped)."""
     lines = [f"siloflow report: {len(a.runs)} run(s), R = " + ", ".join(f"{r.R:.4g}" for r in a.runs) + " m"]
     vc, pc, vs = a.v_collapse, a.phi_collapse, a.v0_scaling
-    chi = lambda f: "" if f is None or not math.isfinite(f.chi2_dof) else f"  (chi2/dof = {f.chi2_dof:.2f})"  # noqa: E731
+
+    def chi(f: an.Fit | None) -> str:
+        return "" if f is None or not math.isfinite(f.chi2_dof) else f"  (chi2/dof = {f.chi2_dof:.2f})"
+
     lines.append(f"  nu_v   = {_pm(vc, 'nu')}  (paper 2){chi(vc)}")
     lines.append(f"  nu_phi = {_pm(pc, 'nu')}  (paper 4){chi(pc)}")
     if vs is not None:
@@ -129,8 +133,10 @@ def summary_text(a: an.Analysis) -> str:
         f"with measured phi(0): C = {_pm(a.w_eq3_measured_phi0, 'C')}{chi(a.w_eq3_measured_phi0)}"
     )
     if a.eq3_constant_from_profiles is not None:
-        cp, ce = a.eq3_constant_from_profiles
-        lines.append(f"  C predicted by the profiles, pi sqrt(2) c / (1 + 1/nu_v + 1/nu_phi) = {cp:.4g} ± {ce:.2g}")
+        cp = a.eq3_constant_from_profiles
+        lines.append(
+            f"  C predicted by the profiles, pi sqrt(2) c / (1 + 1/nu_v + 1/nu_phi) = {cp.value:.4g} ± {cp.se:.2g}"
+        )
     b = a.beverloo
     if b is not None:
         lines.append(f"  Beverloo (phi_b = {a.phi_b:g}): C = {_pm(b, 'C')}, k = {_pm(b, 'k')}{chi(b)}")
@@ -171,14 +177,12 @@ def report(
         f = getattr(a, name)
         fits[key] = None if f is None else f.to_dict()
     if a.eq3_constant_from_profiles is not None:
-        cp, ce = a.eq3_constant_from_profiles
         fits["eq3_constant_from_profiles"] = {
             "model": "C = pi sqrt(2) c / (1 + 1/nu_v + 1/nu_phi)",
-            "value": an._json_num(cp),
-            "error": an._json_num(ce),
+            **a.eq3_constant_from_profiles.to_dict(),
         }
     doc: dict[str, Any] = {
-        "runs": [{"path": str(r.path), "R": r.R} for r in runs],
+        "runs": [{"path": str(r.out), "R": r.R} for r in runs],
         "constants": {"rho": a.rho, "g": a.g, "d": a.d, "phi_b": a.phi_b},
         "paper": {"nu_v": 2.0, "nu_phi": 4.0, "v0_over_sqrt_2gR": 1.0, "eq3_constant": an.eq3_constant(2.0, 4.0)},
         "fits": fits,

@@ -1,5 +1,6 @@
-"""The paper's study: a :class:`Silo` scene (the TOML files of ``siloflow run``) and the
-:class:`Run` it produces (Parquet tables and ``run.json`` in an output directory)."""
+"""The paper's study: a :class:`Silo` scene (the TOML files of ``siloflow run``), the
+:class:`Settled` state its fill leaves and the :class:`Run` it produces (Parquet tables and
+``run.json`` in an output directory; the class is :class:`siloflow.analysis.Run`)."""
 
 from __future__ import annotations
 
@@ -7,73 +8,16 @@ import json
 import os
 import tempfile
 from pathlib import Path
-from typing import Any, Optional, Union
+from typing import Any, Optional
 
 import pyarrow as pa
 import pyarrow.parquet as pq
 
 from siloflow import _core
+from siloflow._typing import PathLike
+from siloflow.analysis.run import Run
 
-PathLike = Union[str, "os.PathLike[str]"]
-
-
-class Run:
-    """A run directory written by ``siloflow run`` or :meth:`Silo.run`."""
-
-    TABLES = ("crossings", "packing", "flow", "profiles")
-
-    def __init__(self, out: PathLike) -> None:
-        self.out = Path(out)
-        path = self.out / "run.json"
-        if not path.is_file():
-            raise ValueError(f"invalid run directory {self.out}: no run.json (not a finished or checkpointed run)")
-        self.summary: dict[str, Any] = json.loads(path.read_text())
-
-    @classmethod
-    def open(cls, out: PathLike) -> "Run":
-        """Opens an existing run directory."""
-        return cls(out)
-
-    @property
-    def complete(self) -> bool:
-        """True when the run reached its end (not stopped early)."""
-        return bool(self.summary.get("complete", False))
-
-    @property
-    def results(self) -> dict[str, Any]:
-        """The measured results with their standard errors (``run.json["results"]``)."""
-        return self.summary.get("results", {})
-
-    def _table(self, name: str) -> pa.Table:
-        path = self.out / f"{name}.parquet"
-        if not path.is_file():
-            raise ValueError(f"invalid run directory {self.out}: no {name}.parquet")
-        return pq.read_table(path)
-
-    def crossings(self) -> pa.Table:
-        """Every crossing of the outlet plane: time (s), id, x, y, r (m), vx, vy, vz (m/s), direction
-        (+1 down, −1 up; counts are net, down minus up)."""
-        return self._table("crossings")
-
-    def packing(self) -> pa.Table:
-        """φ per radial bin and packing snapshot."""
-        return self._table("packing")
-
-    def flow(self) -> pa.Table:
-        """Flow rate per interval: t_start, t_end (s), count, w (kg/s)."""
-        return self._table("flow")
-
-    def profiles(self) -> pa.Table:
-        """v(r) and φ(r) averaged over the sampling window, with standard errors."""
-        return self._table("profiles")
-
-    def particle_snapshots(self) -> list[Path]:
-        """Paths of the particle snapshots (``particles_NNNNN.parquet``), in order."""
-        return sorted(self.out.glob("particles_*.parquet"))
-
-    def __repr__(self) -> str:
-        r = self.results
-        return f"Run({str(self.out)!r}, status={self.summary.get('status')!r}, W={r.get('w_kg_s')} kg/s)"
+__all__ = ["Run", "Settled", "Silo"]
 
 
 class Settled:
@@ -95,7 +39,8 @@ class Settled:
     def report(self) -> dict[str, Any]:
         """The packing check: column top, bulk φ, coordination, largest overlap, plate pressure
         against Janssen's."""
-        return self.summary.get("report", {})
+        report: dict[str, Any] = self.summary.get("report", {})
+        return report
 
     def particles(self) -> pa.Table:
         """The settled particles (``settled.parquet``), with the simulated time."""
@@ -115,12 +60,12 @@ class Silo:
         self._core = core
 
     @classmethod
-    def from_toml(cls, path: PathLike) -> "Silo":
+    def from_toml(cls, path: PathLike) -> Silo:
         """Reads a scene file (e.g. ``scenes/paper_R09.toml``)."""
         return cls(_core.Silo.from_toml(os.fspath(path)))
 
     @classmethod
-    def from_toml_str(cls, text: str) -> "Silo":
+    def from_toml_str(cls, text: str) -> Silo:
         """Parses scene TOML text."""
         return cls(_core.Silo.from_toml_str(text))
 
@@ -128,7 +73,7 @@ class Silo:
         """The scene as TOML text."""
         return self._core.to_toml()
 
-    def replace(self, overrides: Optional[dict[str, Any]] = None, **kw: Any) -> "Silo":
+    def replace(self, overrides: Optional[dict[str, Any]] = None, **kw: Any) -> Silo:
         """A copy with values replaced by dotted key, e.g.
         ``silo.replace({"run.dt": 5e-6, "outlet.radius": 0.1})``; validated like a file."""
         d = dict(overrides or {})
@@ -138,11 +83,13 @@ class Silo:
     @property
     def scene(self) -> dict[str, Any]:
         """The scene as a dictionary (the ``scene`` entry of ``run.json``)."""
-        return json.loads(self._core._scene_json())
+        scene: dict[str, Any] = json.loads(self._core._scene_json())
+        return scene
 
     def check(self) -> dict[str, Any]:
         """Derived quantities (masses, γ_n, t_c, steps per contact, stability, cost estimate)."""
-        return json.loads(self._core._derived_json())
+        derived: dict[str, Any] = json.loads(self._core._derived_json())
+        return derived
 
     def run(
         self,
@@ -180,7 +127,7 @@ class Silo:
         progress: bool = False,
         threads: Optional[int] = None,
         resume: bool = False,
-    ) -> "Settled":
+    ) -> Settled:
         """Fills and settles the scene with the outlet closed (``siloflow fill``) and writes the
         settled state into ``out`` (a new temporary directory when None), for any number of
         :meth:`run` calls with ``settled=out``; scenes that differ only in the outlet, Δt,

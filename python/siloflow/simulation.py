@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from typing import Optional
+from collections.abc import Iterable
+from typing import Optional, cast
 
 import numpy as np
 import numpy.typing as npt
@@ -146,10 +147,13 @@ class Simulation:
         """Largest overlap divided by the smaller radius of the contact."""
         return self._sim.max_overlap_ratio()
 
-    def relocate(self, id: int, position, velocity=(0.0, 0.0, 0.0)) -> None:
+    def relocate(self, id: int, position: Iterable[float], velocity: Iterable[float] = (0.0, 0.0, 0.0)) -> None:
         """Moves particle ``id`` to ``position`` (m) with ``velocity`` (m/s), no spin, no
         contact history."""
-        self._sim.relocate(int(id), tuple(map(float, position)), tuple(map(float, velocity)))
+        # The engine checks that each is three numbers.
+        p = cast("tuple[float, float, float]", tuple(map(float, position)))
+        v = cast("tuple[float, float, float]", tuple(map(float, velocity)))
+        self._sim.relocate(int(id), p, v)
 
     def __repr__(self) -> str:
         return f"Simulation({len(self)} particles, t = {self.time:.6g} s, dt = {self.dt:g} s)"

@@ -1,0 +1,222 @@
+"""The whole analysis of a set of runs, one per outlet radius R (docs/physics.md): the sweep
+table, the profiles, every fit of the paper's scalings, and the :class:`Analysis` that holds them
+for the report and the figures."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import polars as pl
+
+from siloflow.analysis.collapse import collapse_packing, collapse_velocity
+from siloflow.analysis.frames import crossing_directions
+from siloflow.analysis.results import Estimate, Fit, Profile
+from siloflow.analysis.run import Run
+from siloflow.analysis.scaling import (
+    PHI_BULK,
+    eq3_constant,
+    fit_beverloo,
+    fit_phi0,
+    fit_w_eq3,
+    fit_w_eq3_measured_phi0,
+    v0_vs_sqrt2gR,
+)
+
+__all__ = ["FIT_NAMES", "Analysis", "analyze", "sweep_table"]
+
+#: Names of the fits of :class:`Analysis` as they appear in reports (``fits.json``).
+FIT_NAMES = {
+    "v_collapse": "velocity_collapse",
+    "phi_collapse": "packing_collapse",
+    "v0_scaling": "v0_vs_sqrt_2gR",
+    "phi0_fit": "phi0_of_R",
+    "w_eq3": "w_eq3",
+    "w_eq3_measured_phi0": "w_eq3_measured_phi0",
+    "beverloo": "beverloo",
+}
+
+
+def _run_w(run: Run) -> Estimate:
+    """W ± SE from run.json, else the net m N / T ± m √n / T from the crossings in the window
+    (N = down − up, n = down + up: the variance of a difference of two independent Poisson
+    counts is the sum of their means)."""
+    w, se = run.result("w_kg_s"), run.result("w_se_kg_s")
+    if math.isfinite(w) and math.isfinite(se):
+        return Estimate(w, se)
+    if not run.has("crossings"):
+        raise ValueError(f"{run.out}: no results.w_kg_s in run.json and no crossings.parquet")
+    t0, t1 = run.window
+    c = run.frame("crossings").filter((pl.col("time") >= t0) & (pl.col("time") <= t1))
+    if "direction" not in c.columns:
+        c = c.filter(pl.col("vz") < 0)
+    d = crossing_directions(c)
+    N, n, T, m = int(d.sum()), d.size, t1 - t0, run.particle_mass
+    return Estimate(m * N / T, m * math.sqrt(max(n, 1)) / T)
+
+
+def sweep_table(runs: Sequence[Run]) -> pl.DataFrame:
+    """One row per run, sorted by R, from each ``run.json``.
+
+    Columns: R (m), R_over_d, W, W_se (kg/s, counted crossings; from the crossings when run.json
+    lacks them), W_prof, W_prof_se (kg/s, ρ ∫ φ v 2πr dr from the Rust profiles), v0, v0_se (m/s,
+    downward speed at the centre as the Rust side measured it), phi0, phi0_se (innermost bin),
+    sqrt_2gR (m/s), path.
+    """
+    rows = []
+    for run in sorted(runs, key=lambda r: r.R):
+        w = _run_w(run)
+        rows.append(
+            {
+                "R": run.R,
+                "R_over_d": run.R / run.d,
+                "W": w.value,
+                "W_se": w.se,
+                "W_prof": run.result("w_from_profiles_kg_s"),
+                "W_prof_se": run.result("w_from_profiles_se_kg_s"),
+                "v0": abs(run.result("v0_m_s")),
+                "v0_se": run.result("v0_se_m_s"),
+                "phi0": run.result("phi0"),
+                "phi0_se": run.result("phi0_se"),
+                "sqrt_2gR": math.sqrt(2.0 * run.g * run.R),
+                "path": str(run.out),
+            }
+        )
+    if not rows:
+        raise ValueError("sweep_table: no runs")
+    return pl.DataFrame(rows)
+
+
+@dataclass(frozen=True)
+class Analysis:
+    """Everything the report and the figures need for a set of runs (see :func:`analyze`).
+
+    A fit that could not be done is ``None`` and ``skipped`` says why.
+    """
+
+    runs: list[Run] = field(repr=False)
+    sweep: pl.DataFrame = field(repr=False)
+    v_profiles: list[Profile] = field(repr=False)
+    phi_profiles: list[Profile] = field(repr=False)
+    rho: float
+    g: float
+    d: float
+    phi_b: float
+    v_collapse: Fit | None = None
+    phi_collapse: Fit | None = None
+    v0_scaling: Fit | None = None
+    phi0_fit: Fit | None = None
+    w_eq3: Fit | None = None
+    w_eq3_measured_phi0: Fit | None = None
+    beverloo: Fit | None = None
+    eq3_constant_from_profiles: Estimate | None = None
+    skipped: dict[str, str] = field(default_factory=dict)
+
+    def fits(self) -> dict[str, Fit]:
+        """The fits that were done, by name."""
+        names = ["v_collapse", "phi_collapse", "v0_scaling", "phi0_fit", "w_eq3", "w_eq3_measured_phi0", "beverloo"]
+        return {n: getattr(self, n) for n in names if getattr(self, n) is not None}
+
+
+def analyze(
+    runs: Sequence[Run],
+    *,
+    phi_b: float = PHI_BULK,
+    v_min_count: int = 10,
+    phi_r_max_over_R: float = 1.0,
+) -> Analysis:
+    """Run the whole analysis (docs/physics.md) on a set of runs (one per R).
+
+    Profiles come from each run's raw tables (crossings and packing snapshots in its sampling
+    window). v(0)_R and φ(0)_R are the amplitudes of the joint collapse fits; they feed the
+    v(0) = c √(2gR) and φ(0)(R) fits. W is the counted flow rate of ``run.json``. Fits that cannot
+    be done (too few radii, a failed earlier fit) are recorded in ``skipped`` with the reason.
+    """
+    runs = sorted(runs, key=lambda r: r.R)
+    if not runs:
+        raise ValueError("analyze: no runs")
+    rho, g, d = runs[0].rho, runs[0].g, runs[0].d
+    for r in runs[1:]:
+        if not (math.isclose(r.rho, rho) and math.isclose(r.g, g) and math.isclose(r.d, d)):
+            raise ValueError(f"{r.out}: density, gravity or particle size differ from {runs[0].out}")
+    sweep = sweep_table(runs)
+    v_prof = [Profile(r.R, r.velocity_profile()) for r in runs]
+    phi_prof = [Profile(r.R, r.packing_profile()) for r in runs]
+    skipped: dict[str, str] = {}
+    res: dict[str, Any] = {}
+
+    def attempt(name: str, fn: Callable[[], Any]) -> Any:
+        try:
+            res[name] = fn()
+        except ValueError as e:
+            skipped[name] = str(e)
+            res[name] = None
+        return res[name]
+
+    R = sweep["R"].to_numpy()
+    W, W_se = sweep["W"].to_numpy(), sweep["W_se"].to_numpy()
+    vc = attempt("v_collapse", lambda: collapse_velocity(v_prof, r_p=runs[0].r_p, min_count=v_min_count))
+    pc = attempt("phi_collapse", lambda: collapse_packing(phi_prof, r_max_over_R=phi_r_max_over_R))
+    if vc is not None:
+        t = vc.tables["per_R"]
+        attempt("v0_scaling", lambda: v0_vs_sqrt2gR(t["R"], t["v0"], t["v0_se"], g))
+    else:
+        skipped["v0_scaling"] = "needs the velocity collapse (skipped)"
+    if pc is not None:
+        t = pc.tables["per_R"]
+        pf = attempt("phi0_fit", lambda: fit_phi0(t["R"], t["phi0"], t["phi0_se"]))
+        if pf is not None:
+            attempt(
+                "w_eq3",
+                lambda: fit_w_eq3(R, W, W_se, rho, g, pf["phi_inf"], pf["alpha"], pf["beta"], phi0_cov=pf.cov),
+            )
+        else:
+            skipped["w_eq3"] = "needs the phi(0)(R) fit (skipped)"
+        attempt("w_eq3_measured_phi0", lambda: fit_w_eq3_measured_phi0(R, W, W_se, rho, g, t["phi0"], t["phi0_se"]))
+    else:
+        for n in ("phi0_fit", "w_eq3", "w_eq3_measured_phi0"):
+            skipped[n] = "needs the packing collapse (skipped)"
+    attempt("beverloo", lambda: fit_beverloo(R, W, W_se, rho, phi_b, g, d))
+    c_pred = None
+    if vc is not None and pc is not None and res.get("v0_scaling") is not None:
+        vals = (vc["nu"], pc["nu"], res["v0_scaling"]["c"])
+        errs = (vc.err("nu"), pc.err("nu"), res["v0_scaling"].err("c"))
+        c0 = eq3_constant(*vals)
+        var = 0.0
+        for k in range(3):
+            h = 1e-6 * max(abs(vals[k]), 1e-6)
+            vp = list(vals)
+            vp[k] += h
+            var += ((eq3_constant(*vp) - c0) / h * errs[k]) ** 2
+        c_pred = Estimate(c0, math.sqrt(var))
+    # Per-R fitted values next to the run.json summary.
+    extra_cols = []
+    if vc is not None:
+        t = vc.tables["per_R"]
+        extra_cols += [t["v0"].alias("v0_fit"), t["v0_se"].alias("v0_fit_se"), t["nu_v_R"], t["nu_v_R_se"]]
+    if pc is not None:
+        t = pc.tables["per_R"]
+        extra_cols += [t["phi0"].alias("phi0_fit"), t["phi0_se"].alias("phi0_fit_se"), t["nu_phi_R"], t["nu_phi_R_se"]]
+    if extra_cols:
+        sweep = sweep.with_columns(extra_cols)
+    return Analysis(
+        runs=list(runs),
+        sweep=sweep,
+        v_profiles=v_prof,
+        phi_profiles=phi_prof,
+        rho=rho,
+        g=g,
+        d=d,
+        phi_b=phi_b,
+        v_collapse=vc,
+        phi_collapse=pc,
+        v0_scaling=res.get("v0_scaling"),
+        phi0_fit=res.get("phi0_fit"),
+        w_eq3=res.get("w_eq3"),
+        w_eq3_measured_phi0=res.get("w_eq3_measured_phi0"),
+        beverloo=res.get("beverloo"),
+        eq3_constant_from_profiles=c_pred,
+        skipped=skipped,
+    )
