@@ -7,4 +7,9 @@ cargo test --release --workspace --exclude siloflow-py
 # The benchmarks are not run here (timings are not tests), but they must build.
 cargo build --release --benches --workspace --exclude siloflow-py
 python3 -m pip install --quiet --disable-pip-version-check --root-user-action=ignore ".[test]"
+# Lint and strict types of the Python package (settings in pyproject.toml), and the extension's
+# stub against the module just built.
+python3 -m ruff check python/siloflow
+python3 -m mypy
+python3 -m mypy.stubtest siloflow._core --mypy-config-file pyproject.toml --allowlist scripts/stubtest-allowlist.txt
 python3 -m pytest -q tests

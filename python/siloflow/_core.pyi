@@ -1,16 +1,19 @@
 """Type stubs of the compiled engine module ``siloflow._core``."""
 
-from typing import Optional
+from typing import Optional, final
 
 import pyarrow as pa
 
+__all__ = ["Material", "Scene", "Silo", "Simulation", "__version__", "cli", "contact_time", "schemas"]
+
 __version__: str
 
+@final
 class Material:
     """Contact material, SI units (density kg/m³, kn N/m)."""
 
-    def __init__(
-        self,
+    def __new__(
+        cls,
         density: float = 7520.0,
         kn: float = 1e8,
         kt_over_kn: float = 2.0 / 7.0,
@@ -18,7 +21,7 @@ class Material:
         friction: float = 0.5,
         gamma_t_over_gamma_n: float = 1.0 / 3.0,
         clip_attraction: bool = False,
-    ) -> None: ...
+    ) -> Material: ...
     @staticmethod
     def paper() -> Material: ...
     @property
@@ -38,18 +41,19 @@ class Material:
     def sphere_mass(self, radius: float) -> float: ...
     def contact_times(self, m_eff: float) -> tuple[float, Optional[float], float]: ...
 
+@final
 class Scene:
     """Material, time step (s), gravity (m/s²) and walls of a generic scene."""
 
-    def __init__(
-        self,
+    def __new__(
+        cls,
         material: Material,
         dt: float,
         gravity: tuple[float, float, float] = (0.0, 0.0, -10.0),
         orientations: bool = False,
         skin_fraction: float = 0.1,
         sort_interval: int = 1000,
-    ) -> None: ...
+    ) -> Scene: ...
     def add_plane(self, point: tuple[float, float, float], normal: tuple[float, float, float]) -> None: ...
     def add_cylinder(self, radius: float, center: tuple[float, float] = (0.0, 0.0)) -> None: ...
     def add_orifice_plate(self, z: float, hole_radius: float, center: tuple[float, float] = (0.0, 0.0)) -> None: ...
@@ -63,8 +67,9 @@ class Scene:
     def orientations(self) -> bool: ...
     def walls(self) -> list[dict[str, object]]: ...
 
+@final
 class Simulation:
-    def __init__(self, scene: Scene, threads: int = 1, seed: int = 0) -> None: ...
+    def __new__(cls, scene: Scene, threads: int = 1, seed: int = 0) -> Simulation: ...
     def _add_particles(
         self,
         n: int,
@@ -98,6 +103,7 @@ class Simulation:
     def angular_momentum(self) -> tuple[float, float, float]: ...
     def max_overlap_ratio(self) -> float: ...
 
+@final
 class Silo:
     @staticmethod
     def from_toml(path: str) -> Silo: ...
