@@ -25,12 +25,6 @@ RADII = [k * R_P for k in (7, 9, 11, 13)]
 # ------------------------------------------------------------------------------------------
 
 
-def trapezoid(f, x):
-    """Trapezoidal rule (np.trapezoid exists only from NumPy 2; the package supports 1.24+)."""
-    f, x = np.asarray(f), np.asarray(x)
-    return float(0.5 * np.sum((f[1:] + f[:-1]) * np.diff(x)))
-
-
 def crossings(R, n, rng, *, sigma_rel=0.08, nu=2.0, c=1.0, r_max=None, t=(0.0, 1.0)):
     """Crossings uniform in area over r < r_max with v = c √(2gR)(1 − (r/R)²)^(1/ν) + noise."""
     r_max = R if r_max is None else r_max
@@ -81,7 +75,7 @@ def test_profile_shape_bin_average_is_the_area_weighted_mean(nu):
     for a, b, g in zip(lo, hi, got):
         x = np.linspace(a, b, 200_001)
         f = np.clip(1 - x**2, 0, None) ** (1 / nu) * x
-        num = trapezoid(f, x) / trapezoid(x, x)
+        num = np.trapezoid(f, x) / np.trapezoid(x, x)
         assert g == pytest.approx(num, rel=1e-4)
     assert A.profile_shape(2.0, x=np.array([0.0, 0.6, 1.0, 1.5])) == pytest.approx([1.0, 0.8, 0.0, 0.0])
 
@@ -329,7 +323,7 @@ def test_eq3_constant_is_the_integral_of_phi_v():
     r = np.linspace(0, R, 400_001)
     v = math.sqrt(2 * G * R) * np.sqrt(1 - (r / R) ** 2)
     phi = phi0 * (1 - (r / R) ** 2) ** 0.25
-    W = RHO * trapezoid(phi * v * 2 * np.pi * r, r)
+    W = RHO * np.trapezoid(phi * v * 2 * np.pi * r, r)
     C = A.eq3_constant(2.0, 4.0)
     assert C == pytest.approx(math.pi * math.sqrt(2) / 1.75)
     assert float(A.w_eq3_model(R, C, RHO, G, phi0)) == pytest.approx(W, rel=1e-5)
