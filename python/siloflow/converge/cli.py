@@ -15,6 +15,7 @@ from siloflow.converge.verdict import DEFAULT_TOLERANCE
 
 __all__ = ["main"]
 
+
 def _parser() -> ArgumentParser:
     p = ArgumentParser(
         prog="siloflow converge",

@@ -31,6 +31,7 @@ from siloflow.silo import Silo
 
 __all__ = ["ConvergenceStudy", "converge", "study"]
 
+
 def _log(quiet: bool, msg: str) -> None:
     if not quiet:
         print(msg, file=sys.stderr, flush=True)

@@ -127,5 +127,7 @@ def build_variants(base: Any, knobs: Sequence[str], ladder: Mapping[str, Sequenc
 
 
 def _finest_to_cheapest(knob: str, rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The table rows of ``knob`` from its finest level to its cheapest (more steps per contact
+    and a larger silo are finer; a higher softening f or window divisor k is cheaper)."""
     rev = knob in ("dt", "size")
     return sorted(rows, key=lambda r: r["level"], reverse=rev)

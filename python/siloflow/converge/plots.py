@@ -18,6 +18,7 @@ from siloflow.converge.ladder import KNOBS, _finest_to_cheapest, _fmt_level
 
 __all__ = ["contact_order_plot", "work_precision_plot"]
 
+
 def work_precision_plot(table: pl.DataFrame, path: PathLike, tolerance: Optional[float] = None) -> Path:
     """Log–log error against wall time for W, v(0) and φ(0): one curve per knob (total error,
     solid, with the systematic part as open markers and the statistical part dashed), the

@@ -18,6 +18,7 @@ from siloflow.silo import Silo
 
 __all__ = ["DEFAULT_TOLERANCE", "choose_levels", "table_text", "verdict_text"]
 
+#: The default tolerance on the systematic relative error of W.
 DEFAULT_TOLERANCE = 0.02
 
 
@@ -224,6 +225,7 @@ def table_text(table: pl.DataFrame) -> str:
 
 
 def verdict_text(verdict: Mapping[str, Any], table: pl.DataFrame) -> str:
+    """The verdict (verdict.json's content) and the study's table as the text of verdict.txt."""
     tol = verdict["tolerance"]
     ref = verdict["reference"]
     out = []
