@@ -168,6 +168,9 @@ def test_verdict(micro_study):
     assert v["tolerance"] == 0.02
     assert set(v["choice"]) == {"dt", "size", "window"}
     assert v["choice"]["size"]["is_reference"]  # its only level was skipped
+    typed = cv.choose_levels(res.table, 0.02)
+    assert isinstance(typed["size"], cv.LevelChoice) and typed["size"].is_reference
+    assert (typed["dt"].name, typed["dt"].level) == (v["choice"]["dt"]["name"], v["choice"]["dt"]["level"])
     for c in v["choice"].values():
         assert c["is_reference"] or c["err_sys"] <= 0.02
     table = res.table.to_dicts()

@@ -57,7 +57,7 @@ from siloflow.converge.errors import QUANTITIES, ErrorParts, error_parts
 from siloflow.converge.expansion import ContactErrorBounds, contact_error_bounds, contact_error_terms, error_orders
 from siloflow.converge.ladder import DEFAULT_LADDER, KNOBS, LEVEL_MEANING, Variant, build_variants
 from siloflow.converge.plots import contact_order_plot, work_precision_plot
-from siloflow.converge.verdict import DEFAULT_TOLERANCE, choose_levels, table_text, verdict_text
+from siloflow.converge.verdict import DEFAULT_TOLERANCE, LevelChoice, choose_levels, table_text, verdict_text
 from siloflow.converge.window import (
     BASE_BLOCKS,
     MIN_BLOCKS,
@@ -80,6 +80,7 @@ __all__ = [
     "ContactErrorBounds",
     "ConvergenceStudy",
     "ErrorParts",
+    "LevelChoice",
     "Variant",
     "WindowResult",
     "blocking_analysis",

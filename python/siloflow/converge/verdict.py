@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, Optional
 
@@ -16,17 +17,43 @@ from siloflow.converge.errors import QUANTITIES
 from siloflow.converge.ladder import KNOBS, LEVEL_MEANING, _finest_to_cheapest
 from siloflow.silo import Silo
 
-__all__ = ["DEFAULT_TOLERANCE", "choose_levels", "table_text", "verdict_text"]
+__all__ = ["DEFAULT_TOLERANCE", "LevelChoice", "choose_levels", "table_text", "verdict_text"]
 
 #: The default tolerance on the systematic relative error of W.
 DEFAULT_TOLERANCE = 0.02
+
+
+@dataclass(frozen=True)
+class LevelChoice:
+    """The verdict on one knob (:func:`choose_levels`): the chosen ``level`` and its variant's
+    ``name`` (``"reference"`` when no cheaper level is accepted), its relative error (total,
+    statistical, systematic, and the upper bound ``err_upper`` = systematic + 2 statistical),
+    whether the statistics resolve the tolerance, the measured wall-time speed-up and the
+    modelled cost factor against the reference, and why the next cheaper level was rejected
+    (None when no level was)."""
+
+    level: float
+    name: str
+    is_reference: bool
+    err: float
+    err_stat: float
+    err_sys: float
+    err_upper: float
+    resolved: bool
+    speedup: float
+    cost_factor: float
+    stopped_by: Optional[str]
+
+    def to_dict(self) -> dict[str, Any]:
+        """The fields by name, as verdict.json holds them."""
+        return asdict(self)
 
 
 def _ok(row: dict[str, Any]) -> bool:
     return bool(row["status"] == "finished")
 
 
-def choose_levels(table: pl.DataFrame, tolerance: float, quantity: str = "w") -> dict[str, dict[str, Any]]:
+def choose_levels(table: pl.DataFrame, tolerance: float, quantity: str = "w") -> dict[str, LevelChoice]:
     """For each knob of ``table`` (convergence.parquet), the cheapest level whose systematic
     ``quantity`` error is within ``tolerance``.
 
@@ -36,7 +63,7 @@ def choose_levels(table: pl.DataFrame, tolerance: float, quantity: str = "w") ->
     level that passes only by chance beyond a failing one is not taken. The chosen level is
     *resolved* when twice its statistical error is ≤ ``tolerance``; otherwise the noise is too
     large to tell a systematic error of size ``tolerance`` from zero and the verdict says so."""
-    out: dict[str, dict[str, Any]] = {}
+    out: dict[str, LevelChoice] = {}
     rows = table.to_dicts()
     ref = next(r for r in rows if r["knob"] == "reference")
     for knob in [k for k in KNOBS if any(r["knob"] == k for r in rows)]:
@@ -60,26 +87,26 @@ def choose_levels(table: pl.DataFrame, tolerance: float, quantity: str = "w") ->
             chosen = r
         if chosen is None:
             level = {"dt": ref["steps_per_contact"], "stiffness": 1.0, "size": 1.0, "window": 1.0}[knob]
-            out[knob] = {
-                "level": level, "name": "reference", "is_reference": True, "err": 0.0, "err_stat": 0.0,
-                "err_sys": 0.0, "err_upper": 0.0, "resolved": True, "speedup": 1.0, "cost_factor": 1.0,
-                "stopped_by": stop,
-            }
+            out[knob] = LevelChoice(
+                level=level, name="reference", is_reference=True, err=0.0, err_stat=0.0,
+                err_sys=0.0, err_upper=0.0, resolved=True, speedup=1.0, cost_factor=1.0,
+                stopped_by=stop,
+            )
             continue
         stat = chosen[f"{quantity}_err_stat"]
-        out[knob] = {
-            "level": chosen["level"],
-            "name": chosen["name"],
-            "is_reference": False,
-            "err": chosen[f"{quantity}_err"],
-            "err_stat": stat,
-            "err_sys": chosen[f"{quantity}_err_sys"],
-            "err_upper": chosen[f"{quantity}_err_sys"] + 2.0 * stat,
-            "resolved": bool(2.0 * stat <= tolerance),
-            "speedup": chosen["speedup"],
-            "cost_factor": chosen["cost_factor"],
-            "stopped_by": stop,
-        }
+        out[knob] = LevelChoice(
+            level=chosen["level"],
+            name=chosen["name"],
+            is_reference=False,
+            err=chosen[f"{quantity}_err"],
+            err_stat=stat,
+            err_sys=chosen[f"{quantity}_err_sys"],
+            err_upper=chosen[f"{quantity}_err_sys"] + 2.0 * stat,
+            resolved=bool(2.0 * stat <= tolerance),
+            speedup=chosen["speedup"],
+            cost_factor=chosen["cost_factor"],
+            stopped_by=stop,
+        )
     return out
 
 
@@ -140,7 +167,8 @@ def _verdict(table: pl.DataFrame, tolerance: float, paper: Optional[Path], conta
              study_wall: float) -> dict[str, Any]:
     rows = table.to_dicts()
     ref = next(r for r in rows if r["knob"] == "reference")
-    per_q = {q: choose_levels(table, tolerance, q) for q in QUANTITIES}
+    # verdict.json holds each knob's LevelChoice as its fields by name.
+    per_q = {q: {k: c.to_dict() for k, c in choose_levels(table, tolerance, q).items()} for q in QUANTITIES}
     choice = per_q["w"]
     speed = 1.0
     model = 1.0
