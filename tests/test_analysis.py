@@ -25,12 +25,6 @@ RADII = [k * R_P for k in (7, 9, 11, 13)]
 # ------------------------------------------------------------------------------------------
 
 
-def trapezoid(f, x):
-    """Trapezoidal rule (np.trapezoid exists only from NumPy 2; the package supports 1.24+)."""
-    f, x = np.asarray(f), np.asarray(x)
-    return float(0.5 * np.sum((f[1:] + f[:-1]) * np.diff(x)))
-
-
 def crossings(R, n, rng, *, sigma_rel=0.08, nu=2.0, c=1.0, r_max=None, t=(0.0, 1.0)):
     """Crossings uniform in area over r < r_max with v = c √(2gR)(1 − (r/R)²)^(1/ν) + noise."""
     r_max = R if r_max is None else r_max
@@ -81,7 +75,7 @@ def test_profile_shape_bin_average_is_the_area_weighted_mean(nu):
     for a, b, g in zip(lo, hi, got):
         x = np.linspace(a, b, 200_001)
         f = np.clip(1 - x**2, 0, None) ** (1 / nu) * x
-        num = trapezoid(f, x) / trapezoid(x, x)
+        num = np.trapezoid(f, x) / np.trapezoid(x, x)
         assert g == pytest.approx(num, rel=1e-4)
     assert A.profile_shape(2.0, x=np.array([0.0, 0.6, 1.0, 1.5])) == pytest.approx([1.0, 0.8, 0.0, 0.0])
 
@@ -329,7 +323,7 @@ def test_eq3_constant_is_the_integral_of_phi_v():
     r = np.linspace(0, R, 400_001)
     v = math.sqrt(2 * G * R) * np.sqrt(1 - (r / R) ** 2)
     phi = phi0 * (1 - (r / R) ** 2) ** 0.25
-    W = RHO * trapezoid(phi * v * 2 * np.pi * r, r)
+    W = RHO * np.trapezoid(phi * v * 2 * np.pi * r, r)
     C = A.eq3_constant(2.0, 4.0)
     assert C == pytest.approx(math.pi * math.sqrt(2) / 1.75)
     assert float(A.w_eq3_model(R, C, RHO, G, phi0)) == pytest.approx(W, rel=1e-5)
@@ -413,14 +407,14 @@ def test_load_run_and_sweep_table(tmp_path):
     run = runs[0]
     assert run.complete and run.g == pytest.approx(G) and run.d == pytest.approx(2 * R_P)
     assert run.window == (1.0, 2.0) and run.radial_bins == 14
-    assert run.crossings is not None and run.crossings["time"].min() < 1.0
+    assert run.has("crossings") and run.frame("crossings")["time"].min() < 1.0
     vp = run.velocity_profile()
-    assert vp.height == 14 and int(vp["count"].sum()) == run.crossings.filter(pl.col("time") >= 1.0).height
+    assert vp.height == 14 and int(vp["count"].sum()) == run.frame("crossings").filter(pl.col("time") >= 1.0).height
     sw = A.sweep_table(runs)
     assert sw.columns[:11] == ["R", "R_over_d", "W", "W_se", "W_prof", "W_prof_se", "v0", "v0_se", "phi0", "phi0_se", "sqrt_2gR"]
     assert sw["R"].is_sorted() and (sw["v0"] > 0).all()
     assert sw["R_over_d"].to_list() == pytest.approx([3.5, 4.5, 5.5])
-    v, phi = A.split_profiles(run.profiles)
+    v, phi = A.split_profiles(run.profiles())
     assert (v["v"] > 0).all() and "phi" in phi.columns
 
 
@@ -454,6 +448,6 @@ def test_analyze_synthetic_sweep_recovers_the_paper_scalings(tmp_path):
     within(a.phi0_fit, "phi_inf", truth.phi_inf, k=5)
     C, Ce = a.w_eq3["C"], a.w_eq3.extra["C_err_total"]
     assert abs(C - truth.C()) < 4 * Ce
-    cp, ce = a.eq3_constant_from_profiles
+    cp, ce = a.eq3_constant_from_profiles.value, a.eq3_constant_from_profiles.se
     assert abs(cp - truth.C()) < 4 * ce
     assert {"v0_fit", "phi0_fit", "nu_v_R", "nu_phi_R"} <= set(a.sweep.columns)
