@@ -158,3 +158,42 @@ def test_report_flags_a_phi0_fit_the_radii_cannot_constrain(tmp_path, capsys):
     report.report(flat, tmp_path / "png_flat")
     out = capsys.readouterr().out
     assert "not constrained by these radii" in out and "phi_inf" in out.split("not constrained")[1]
+
+
+def _add_prisms_and_decomposition(run_dir, paper, centred, terms):
+    path = run_dir / "run.json"
+    doc = json.loads(path.read_text())
+    r = doc["results"]
+    r["w_from_profiles_paper_prism_kg_s"], r["w_from_profiles_paper_prism_se_kg_s"] = paper
+    r["w_from_profiles_centred_prism_kg_s"], r["w_from_profiles_centred_prism_se_kg_s"] = centred
+    r["flux_decomposition"] = {k: {"kg_s": v, "se_kg_s": se} for k, (v, se) in terms.items()}
+    path.write_text(json.dumps(doc))
+
+
+def test_report_shows_the_continuity_check_for_both_prisms(tmp_path, capsys):
+    dirs = make_sweep(tmp_path / "runs", ks=(7, 9))
+    terms = {"position": (9.1, 0.4), "weighting": (1.25, 0.1), "correlation": (-0.5, 0.2), "residual": (0.75, 0.3)}
+    _add_prisms_and_decomposition(dirs[0], (62.2, 1.0), (51.1, 1.0), terms)
+    res = report.report([str(d) for d in dirs], tmp_path / "png", stream=io.StringIO())
+    text = res["summary"]
+    r7 = json.loads((dirs[0] / "run.json").read_text())["results"]["w_kg_s"]
+    line = next(ln for ln in text.splitlines() if ln.strip().startswith("R = ") and "62.2" in ln)
+    assert "paper's prism 62.2 ± 1" in line and "centred prism 51.1 ± 1" in line
+    assert f"({(62.2 / r7 - 1) * 100:+.1f} %)" in line
+    assert "position +9.1 ± 0.4, weighting +1.25 ± 0.1, correlation -0.5 ± 0.2, residual +0.75 ± 0.3" in text
+    # The run without the new fields shows them as not available, and the sweep table carries
+    # every term with its unit.
+    assert "paper's prism n/a" in text
+    t = pq.read_table(tmp_path / "png" / "sweep.parquet")
+    assert t.column("dec_position").to_pylist()[0] == 9.1
+    assert math.isnan(t.column("dec_position").to_pylist()[1])
+    assert t.schema.field("dec_residual_se").metadata[b"unit"] == b"kg/s"
+    assert t.schema.field("W_prof_centred").metadata[b"unit"] == b"kg/s"
+
+
+def test_a_chi2_far_from_its_dof_is_flagged():
+    # χ²/dof has standard deviation √(2/dof): with 50 dof, 1 ± 3·0.2 is plausible.
+    assert report.chi2_dof_plausible(50 * 1.55, 50)
+    assert not report.chi2_dof_plausible(50 * 1.65, 50)
+    assert not report.chi2_dof_plausible(50 * 0.35, 50)
+    assert report.chi2_dof_plausible(3.0, 0)

@@ -30,7 +30,7 @@ from . import analysis as an
 from . import plots
 from .cmdline import ArgumentParser, run_subcommand
 
-__all__ = ["report", "main", "summary_text"]
+__all__ = ["report", "main", "summary_text", "continuity_lines", "chi2_dof_plausible"]
 
 #: Units of the sweep table's columns (written as Arrow field metadata ``unit``).
 SWEEP_UNITS = {
@@ -40,6 +40,11 @@ SWEEP_UNITS = {
     "W_se": "kg/s",
     "W_prof": "kg/s",
     "W_prof_se": "kg/s",
+    "W_prof_paper": "kg/s",
+    "W_prof_paper_se": "kg/s",
+    "W_prof_centred": "kg/s",
+    "W_prof_centred_se": "kg/s",
+    **{f"dec_{t}{s}": "kg/s" for t in an.DECOMPOSITION_TERMS for s in ("", "_se")},
     "v0": "m/s",
     "v0_se": "m/s",
     "phi0": "1",
@@ -96,7 +101,12 @@ def summary_text(a: an.Analysis) -> str:
     vc, pc, vs = a.v_collapse, a.phi_collapse, a.v0_scaling
 
     def chi(f: an.Fit | None) -> str:
-        return "" if f is None or not math.isfinite(f.chi2_dof) else f"  (chi2/dof = {f.chi2_dof:.2f})"
+        if f is None or not math.isfinite(f.chi2_dof):
+            return ""
+        flag = ""
+        if not chi2_dof_plausible(f.chi2, f.dof):
+            flag = ": far from 1, the errors or the model do not describe the scatter"
+        return f"  (chi2/dof = {f.chi2_dof:.2f}{flag})"
 
     lines.append(f"  nu_v   = {_pm(vc, 'nu')}  (paper 2){chi(vc)}")
     lines.append(f"  nu_phi = {_pm(pc, 'nu')}  (paper 4){chi(pc)}")
@@ -144,7 +154,43 @@ def summary_text(a: an.Analysis) -> str:
         lines.append(f"  Beverloo (phi_b = {a.phi_b:g}): skipped")
     for name, why in a.skipped.items():
         lines.append(f"  skipped {_FIT_KEYS.get(name, name)}: {why}")
+    lines.extend(continuity_lines(a))
     return "\n".join(lines)
+
+
+def chi2_dof_plausible(chi2: float, dof: int) -> bool:
+    """Whether χ² is consistent with its ``dof`` degrees of freedom: χ²/dof has mean 1 and
+    standard deviation √(2/dof) for a correct model with correct errors, so a value more than
+    3 of those from 1 says the errors or the model are wrong."""
+    if dof <= 0 or not math.isfinite(chi2):
+        return True
+    return abs(chi2 / dof - 1.0) <= 3.0 * math.sqrt(2.0 / dof)
+
+
+def _est(v: float, se: float) -> str:
+    if not math.isfinite(v):
+        return "n/a"
+    return f"{v:.4g} ± {se:.2g}" if math.isfinite(se) else f"{v:.4g}"
+
+
+def continuity_lines(a: an.Analysis) -> list[str]:
+    """The continuity check per radius for both prisms (the paper's, z ∈ [0, h], and the one
+    centred on the plane), and the flux decomposition's terms of W_paper − W (kg/s)."""
+    lines = ["  continuity, W counted against rho * integral of phi v dA (kg/s):"]
+    for row in a.sweep.iter_rows(named=True):
+        w, paper, centred = row["W"], row.get("W_prof_paper", math.nan), row.get("W_prof_centred", math.nan)
+        rel = f" ({(paper / w - 1) * 100:+.1f} %)" if math.isfinite(paper) and w else ""
+        line = (
+            f"    R = {row['R']:.4g} m: W = {_est(w, row['W_se'])}; paper's prism {_est(paper, row.get('W_prof_paper_se', math.nan))}"
+            f"{rel}, centred prism {_est(centred, row.get('W_prof_centred_se', math.nan))}"
+        )
+        lines.append(line)
+        terms = [(t, row.get(f"dec_{t}", math.nan), row.get(f"dec_{t}_se", math.nan)) for t in an.DECOMPOSITION_TERMS]
+        if all(math.isfinite(v) for _, v, _ in terms):
+            lines.append(
+                "      W_paper - W = " + ", ".join(f"{t} {v:+.3g} ± {se:.2g}" for t, v, se in terms)
+            )
+    return lines
 
 
 def report(

@@ -46,7 +46,7 @@ from __future__ import annotations
 
 from siloflow.analysis.collapse import ProfilesLike, collapse_packing, collapse_velocity, fit_profile, profile_shape
 from siloflow.analysis.frames import ArrayLike, Table, crossing_directions
-from siloflow.analysis.pipeline import FIT_NAMES, Analysis, analyze, sweep_table
+from siloflow.analysis.pipeline import DECOMPOSITION_TERMS, FIT_NAMES, Analysis, analyze, sweep_table
 from siloflow.analysis.profiles import bin_edges, packing_profile, split_profiles, velocity_profile
 from siloflow.analysis.results import Estimate, Fit, Profile, json_num
 from siloflow.analysis.run import Run, RunResults, load_run, load_runs, read_run
@@ -64,6 +64,7 @@ from siloflow.analysis.scaling import (
 )
 
 __all__ = [
+    "DECOMPOSITION_TERMS",
     "PHI_BULK",
     "FIT_NAMES",
     "Analysis",

@@ -57,11 +57,30 @@ def _run_w(run: Run) -> Estimate:
     return Estimate(m * N / T, m * math.sqrt(max(n, 1)) / T)
 
 
+#: The flux decomposition's terms in the sweep table (``dec_<term>``, ``dec_<term>_se``).
+DECOMPOSITION_TERMS = ("position", "weighting", "correlation", "residual")
+
+
+def _decomposition_columns(run: Run) -> dict[str, float]:
+    dec = run.results.get("flux_decomposition") or {}
+    out: dict[str, float] = {}
+    for term in DECOMPOSITION_TERMS:
+        t = dec.get(term) or {}
+        for suffix, key in (("", "kg_s"), ("_se", "se_kg_s")):
+            v = t.get(key)
+            out[f"dec_{term}{suffix}"] = math.nan if v is None else float(v)
+    return out
+
+
 def sweep_table(runs: Sequence[Run]) -> pl.DataFrame:
     """One row per run, sorted by R, from each ``run.json``.
 
     Columns: R (m), R_over_d, W, W_se (kg/s, counted crossings; from the crossings when run.json
-    lacks them), W_prof, W_prof_se (kg/s, ρ ∫ φ v 2πr dr from the Rust profiles), v0, v0_se (m/s,
+    lacks them), W_prof, W_prof_se (kg/s, ρ ∫ φ v 2πr dr from the Rust profiles, the scene's
+    prism), W_prof_paper(_se) and W_prof_centred(_se) (the same with the paper's prism,
+    z ∈ [0, h], and the one centred on the plane), dec_position, dec_weighting, dec_correlation,
+    dec_residual and their _se (kg/s, the terms of W_paper − W from ``results.flux_decomposition``;
+    NaN without it), v0, v0_se (m/s,
     downward speed at the centre as the Rust side measured it), phi0, phi0_se (innermost bin),
     sqrt_2gR (m/s), path.
     """
@@ -76,6 +95,11 @@ def sweep_table(runs: Sequence[Run]) -> pl.DataFrame:
                 "W_se": w.se,
                 "W_prof": run.result("w_from_profiles_kg_s"),
                 "W_prof_se": run.result("w_from_profiles_se_kg_s"),
+                "W_prof_paper": run.result("w_from_profiles_paper_prism_kg_s"),
+                "W_prof_paper_se": run.result("w_from_profiles_paper_prism_se_kg_s"),
+                "W_prof_centred": run.result("w_from_profiles_centred_prism_kg_s"),
+                "W_prof_centred_se": run.result("w_from_profiles_centred_prism_se_kg_s"),
+                **_decomposition_columns(run),
                 "v0": abs(run.result("v0_m_s")),
                 "v0_se": run.result("v0_se_m_s"),
                 "phi0": run.result("phi0"),
