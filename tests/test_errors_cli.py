@@ -104,6 +104,8 @@ def test_python_only_commands(tmp_path, console_script, cargo_binary):
     assert b.returncode == 2 and "Python package" in b.stderr
     b = _cli([str(cargo_binary)], "converge", "scene.toml", "--out", "o")
     assert b.returncode == 2 and "siloflow converge is provided by the Python package" in b.stderr
+    b = _cli([str(cargo_binary)], "sweep", "scene.toml", "--out", "o", "--seeds", "4")
+    assert b.returncode == 2 and "siloflow sweep is provided by the Python package" in b.stderr
     a = _cli([console_script], "report", str(tmp_path / "nowhere"), "--png", str(tmp_path / "f"))
     assert a.returncode == 2 and a.stderr.startswith("error:")
     a = _cli([sys.executable, "-m", "siloflow.cli", "check", str(SCENES / "tiny_R04.toml")])

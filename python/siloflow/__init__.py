@@ -10,7 +10,9 @@ layer:
 * :mod:`siloflow.analysis` (profiles, collapses and fits with polars) and :mod:`siloflow.plots`
   (the paper's figures), and ``siloflow report`` on top of them;
 * :func:`converge`: error against run time over a ladder of cheaper settings
-  (``siloflow converge``), and :func:`contact_study`, the error order of a single contact.
+  (``siloflow converge``), and :func:`contact_study`, the error order of a single contact;
+* :func:`sweep`: scenes × seeds on a Dask cluster into Hive-partitioned Parquet
+  (``siloflow sweep``).
 
 Every table leaves the engine as Arrow (``pyarrow.Table``); units are SI and stored as each
 field's ``unit`` metadata.
@@ -26,6 +28,9 @@ from siloflow.silo import Run, Settled, Silo
 # module's public names, so ``siloflow.converge.contact_study`` works as well.
 from siloflow.converge import contact_study, converge  # noqa: E402
 
+# Sweeps on Dask (``siloflow sweep``): ``siloflow.sweep(scenes, out, seeds=..., workers=...)``.
+from siloflow.sweep import sweep  # noqa: E402
+
 __all__ = [
     "Material",
     "Run",
@@ -38,4 +43,5 @@ __all__ = [
     "contact_time",
     "converge",
     "schemas",
+    "sweep",
 ]

@@ -69,6 +69,8 @@ __all__ = [
     "beverloo_model",
     "eq3_constant",
     "sweep_table",
+    "sweep_row",
+    "SWEEP_SCHEMA",
     "analyze",
 ]
 
@@ -1165,6 +1167,43 @@ def _run_w(run: Run) -> tuple[float, float]:
     return m * N / T, m * math.sqrt(max(n, 1)) / T
 
 
+#: The columns of :func:`sweep_table` (and of the report's ``sweep.parquet``, and the first
+#: columns of a sweep's ``runs.parquet``) with their types.
+SWEEP_SCHEMA: dict[str, Any] = {
+    "R": pl.Float64,
+    "R_over_d": pl.Float64,
+    "W": pl.Float64,
+    "W_se": pl.Float64,
+    "W_prof": pl.Float64,
+    "W_prof_se": pl.Float64,
+    "v0": pl.Float64,
+    "v0_se": pl.Float64,
+    "phi0": pl.Float64,
+    "phi0_se": pl.Float64,
+    "sqrt_2gR": pl.Float64,
+    "path": pl.String,
+}
+
+
+def sweep_row(run: Run) -> dict[str, Any]:
+    """One row of :func:`sweep_table` (the columns of :data:`SWEEP_SCHEMA`)."""
+    w, wse = _run_w(run)
+    return {
+        "R": run.R,
+        "R_over_d": run.R / run.d,
+        "W": w,
+        "W_se": wse,
+        "W_prof": run.result("w_from_profiles_kg_s"),
+        "W_prof_se": run.result("w_from_profiles_se_kg_s"),
+        "v0": abs(run.result("v0_m_s")),
+        "v0_se": run.result("v0_se_m_s"),
+        "phi0": run.result("phi0"),
+        "phi0_se": run.result("phi0_se"),
+        "sqrt_2gR": math.sqrt(2.0 * run.g * run.R),
+        "path": str(run.path),
+    }
+
+
 def sweep_table(runs: Sequence[Run]) -> pl.DataFrame:
     """One row per run, sorted by R, from each ``run.json``.
 
@@ -1173,28 +1212,10 @@ def sweep_table(runs: Sequence[Run]) -> pl.DataFrame:
     downward speed at the centre as the Rust side measured it), phi0, phi0_se (innermost bin),
     sqrt_2gR (m/s), path.
     """
-    rows = []
-    for run in sorted(runs, key=lambda r: r.R):
-        w, wse = _run_w(run)
-        rows.append(
-            {
-                "R": run.R,
-                "R_over_d": run.R / run.d,
-                "W": w,
-                "W_se": wse,
-                "W_prof": run.result("w_from_profiles_kg_s"),
-                "W_prof_se": run.result("w_from_profiles_se_kg_s"),
-                "v0": abs(run.result("v0_m_s")),
-                "v0_se": run.result("v0_se_m_s"),
-                "phi0": run.result("phi0"),
-                "phi0_se": run.result("phi0_se"),
-                "sqrt_2gR": math.sqrt(2.0 * run.g * run.R),
-                "path": str(run.path),
-            }
-        )
+    rows = [sweep_row(run) for run in sorted(runs, key=lambda r: r.R)]
     if not rows:
         raise ValueError("sweep_table: no runs")
-    return pl.DataFrame(rows)
+    return pl.DataFrame(rows, schema=SWEEP_SCHEMA)
 
 
 @dataclass(frozen=True)
@@ -1221,6 +1242,12 @@ class Analysis:
     beverloo: Fit | None = None
     eq3_constant_from_profiles: tuple[float, float] | None = None
     skipped: dict[str, str] = field(default_factory=dict)
+    #: Several seeds per scene: W's spread across seeds per scene
+    #: (:func:`siloflow.ensemble.ensemble_table`), else None.
+    ensemble: pl.DataFrame | None = field(default=None, repr=False)
+    #: Which W errors the W(R) fits used: "blocking" (each run's) or "ensemble" (the spread
+    #: across seeds of the run's scene, where it has several).
+    w_errors: str = "blocking"
 
     def fits(self) -> dict[str, Fit]:
         """The fits that were done, by name."""
@@ -1234,6 +1261,7 @@ def analyze(
     phi_b: float = PHI_BULK,
     v_min_count: int = 10,
     phi_r_max_over_R: float = 1.0,
+    groups: Sequence[str] | None = None,
 ) -> Analysis:
     """Run the whole analysis (docs/physics.md) on a set of runs (one per R).
 
@@ -1241,8 +1269,18 @@ def analyze(
     window). v(0)_R and φ(0)_R are the amplitudes of the joint collapse fits; they feed the
     v(0) = c √(2gR) and φ(0)(R) fits. W is the counted flow rate of ``run.json``. Fits that cannot
     be done (too few radii, a failed earlier fit) are recorded in ``skipped`` with the reason.
+
+    ``groups`` names each run's scene (a sweep's seed ensembles): scenes with several runs get
+    W's spread across seeds (:attr:`Analysis.ensemble`), and the W(R) fits use it as each of
+    their runs' error (:func:`siloflow.ensemble.ensemble_errors`) instead of the blocking SE.
     """
-    runs = sorted(runs, key=lambda r: r.R)
+    if groups is not None:
+        if len(groups) != len(runs):
+            raise ValueError(f"analyze: {len(groups)} group names for {len(runs)} runs")
+        pairs = sorted(zip(runs, groups), key=lambda p: p[0].R)
+        runs, groups = [p[0] for p in pairs], [p[1] for p in pairs]
+    else:
+        runs = sorted(runs, key=lambda r: r.R)
     if not runs:
         raise ValueError("analyze: no runs")
     rho, g, d = runs[0].rho, runs[0].g, runs[0].d
@@ -1265,6 +1303,17 @@ def analyze(
 
     R = sweep["R"].to_numpy()
     W, W_se = sweep["W"].to_numpy(), sweep["W_se"].to_numpy()
+    ens = None
+    w_errors = "blocking"
+    if groups is not None:
+        from .ensemble import ensemble_errors, ensemble_table
+
+        ens = ensemble_table(groups, R, W, W_se)
+        if ens.height:
+            W_se = ensemble_errors(groups, W_se, ens)
+            w_errors = "ensemble"
+        else:
+            ens = None
     vc = attempt("v_collapse", lambda: collapse_velocity(v_prof, r_p=runs[0].r_p, min_count=v_min_count))
     pc = attempt("phi_collapse", lambda: collapse_packing(phi_prof, r_max_over_R=phi_r_max_over_R))
     if vc is not None:
@@ -1327,4 +1376,6 @@ def analyze(
         beverloo=res.get("beverloo"),
         eq3_constant_from_profiles=c_pred,
         skipped=skipped,
+        ensemble=ens,
+        w_errors=w_errors,
     )

@@ -2,7 +2,7 @@
 
 ``run``, ``check`` and ``demo`` are handed to the command-line parser inside the extension (the
 same parser, messages and exit codes as the cargo-built binary); ``report``, ``converge``,
-``export`` and ``render`` are the Python-only subcommands.
+``export``, ``render`` and ``sweep`` are the Python-only subcommands.
 """
 
 from __future__ import annotations
@@ -63,6 +63,10 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         from siloflow.render import main as render_main
 
         return render_main(args[1:])
+    if args and args[0] == "sweep":
+        from siloflow.sweep import main as sweep_main
+
+        return sweep_main(args[1:])
     from siloflow import _core
 
     sys.stdout.flush()

@@ -1,6 +1,7 @@
 """``siloflow report OUTDIRS... --png DIR``: the analysis of a sweep over outlet radii.
 
-Loads finished runs (``run.json`` with ``"complete": true``), runs
+Loads finished runs (``run.json`` with ``"complete": true``), or the finished runs of one
+``siloflow sweep`` root (``--png`` defaults to ``ROOT/report``), runs
 :func:`siloflow.analysis.analyze` and writes into the PNG directory:
 
 * ``fig2.png`` (paper Fig. 2: v(r), the collapse v/v(0), v(0) against √(2gR)),
@@ -8,7 +9,9 @@ Loads finished runs (``run.json`` with ``"complete": true``), runs
 * ``w_of_R.png`` (W(R) with the Eq. 3 and Beverloo fits),
 * ``sweep.parquet`` (one row per run, every field with its ``unit`` metadata),
 * ``fits.json`` (every fitted parameter with its error, χ², dof, and the fits that were skipped
-  with the reason).
+  with the reason),
+* ``ensemble.parquet`` (a sweep with several seeds per scene: W's SE from the spread across
+  seeds beside the mean blocking SE, :mod:`siloflow.ensemble`; the W(R) fits then use it).
 
 Fits that need more radii than given (φ(0)(R) has 3 parameters, Beverloo 2) are skipped and
 reported, the figures are still made. Reference: Maza et al., AIP Conf. Proc. 1542, 674 (2013).
@@ -18,10 +21,12 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import sys
 from pathlib import Path
 from typing import Any, Sequence, TextIO
 
+import polars as pl
 import pyarrow as pa
 import pyarrow.parquet as pq
 
@@ -53,14 +58,59 @@ SWEEP_UNITS = {
     "phi0_fit_se": "1",
     "nu_phi_R": "1",
     "nu_phi_R_se": "1",
+    # The columns a sweep's runs.parquet adds (siloflow sweep).
+    "scene": "",
+    "seed": "",
+    "status": "",
+    "reason": "",
+    "wall_time_s": "s",
+    "fill_wall_time_s": "s",
+    "particle_steps_per_s": "1/s",
+    "skipped": "",
+    # The ensemble table (several seeds per scene).
+    "n_seeds": "1",
+    "W_mean": "kg/s",
+    "W_seed_sd": "kg/s",
+    "W_mean_se": "kg/s",
+    "W_blocking_se": "kg/s",
+    "seed_sd_over_blocking_se": "1",
 }
 
 _FIT_KEYS = an.FIT_NAMES
 
 
-def _load(dirs: Sequence[str | Path]) -> list[an.Run]:
+def is_sweep_root(path: str | Path) -> bool:
+    """Whether ``path`` is the root of a ``siloflow sweep`` (it has ``runs.parquet`` and ``runs/``)."""
+    p = Path(path)
+    return (p / "runs.parquet").is_file() and (p / "runs").is_dir()
+
+
+def _load_sweep(root: Path) -> tuple[list[an.Run], list[str]]:
+    """The finished runs of a sweep root (``runs.parquet``'s rows with status "finished") and
+    their scenes."""
+    rows = pl.read_parquet(root / "runs.parquet")
+    ok = rows.filter(pl.col("status") == "finished")
+    if ok.height == 0:
+        raise ValueError(f"{root}: no finished run in runs.parquet ({rows.height} run(s), none finished)")
+    runs, groups = [], []
+    for r in ok.iter_rows(named=True):
+        d = root / "runs" / f"scene={r['scene']}" / f"seed={r['seed']}"
+        run = an.load_run(d, require_complete=True)
+        for name in ("crossings", "packing"):
+            if getattr(run, name) is None:
+                raise ValueError(f"{d}: {name}.parquet is missing")
+        runs.append(run)
+        groups.append(str(r["scene"]))
+    return runs, groups
+
+
+def _load(dirs: Sequence[str | Path]) -> tuple[list[an.Run], list[str] | None]:
     if not dirs:
         raise ValueError("no run directories given")
+    if any(is_sweep_root(d) for d in dirs):
+        if len(dirs) > 1:
+            raise ValueError(f"a sweep root is reported alone: got {len(dirs)} directories")
+        return _load_sweep(Path(dirs[0]))
     runs = []
     for d in dirs:
         p = Path(d)
@@ -71,15 +121,23 @@ def _load(dirs: Sequence[str | Path]) -> list[an.Run]:
             if getattr(run, name) is None:
                 raise ValueError(f"{p}: {name}.parquet is missing")
         runs.append(run)
-    return sorted(runs, key=lambda r: r.R)
+    return sorted(runs, key=lambda r: r.R), None
 
 
-def _write_sweep(a: an.Analysis, path: Path) -> None:
-    t = a.sweep.to_arrow()
+def write_units_table(df: pl.DataFrame, path: Path) -> None:
+    """Writes ``df`` as Parquet with each column's ``unit`` metadata (:data:`SWEEP_UNITS`), to a
+    temporary file renamed onto ``path``, so that a crash never leaves a partial table."""
+    t = df.to_arrow()
     fields = [
         f.with_metadata({"unit": SWEEP_UNITS[f.name]}) if f.name in SWEEP_UNITS else f for f in t.schema
     ]
-    pq.write_table(t.cast(pa.schema(fields)), path)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    pq.write_table(t.cast(pa.schema(fields)), tmp)
+    os.replace(tmp, path)
+
+
+def _write_sweep(a: an.Analysis, path: Path) -> None:
+    write_units_table(a.sweep, path)
 
 
 def _pm(f: an.Fit | None, name: str) -> str:
@@ -138,12 +196,22 @@ def summary_text(a: an.Analysis) -> str:
         lines.append(f"  Beverloo (phi_b = {a.phi_b:g}): skipped")
     for name, why in a.skipped.items():
         lines.append(f"  skipped {_FIT_KEYS.get(name, name)}: {why}")
+    if a.ensemble is not None:
+        lines.append(
+            "  W across seeds (the W(R) fits above use the spread across seeds as each run's error):"
+        )
+        for r in a.ensemble.iter_rows(named=True):
+            lines.append(
+                f"    {r['scene']} (R = {r['R']:.4g} m, {r['n_seeds']} seeds): W = {r['W_mean']:.4g} ± "
+                f"{r['W_mean_se']:.2g} kg/s; one run's SE from the spread {r['W_seed_sd']:.3g} kg/s, "
+                f"mean blocking SE {r['W_blocking_se']:.3g} kg/s, ratio {r['seed_sd_over_blocking_se']:.3g}"
+            )
     return "\n".join(lines)
 
 
 def report(
     dirs: Sequence[str | Path],
-    png_dir: str | Path,
+    png_dir: str | Path | None = None,
     *,
     phi_b: float = an.PHI_BULK,
     stream: TextIO | None = None,
@@ -154,8 +222,12 @@ def report(
     or missing tables. Prints :func:`summary_text` to ``stream`` (default stdout) and returns the
     contents of ``fits.json`` plus ``"files"`` (the paths written) and ``"summary"``.
     """
-    runs = _load(dirs)
-    a = an.analyze(runs, phi_b=phi_b)
+    runs, groups = _load(dirs)
+    if png_dir is None:
+        if groups is None:
+            raise ValueError("no --png directory given (it defaults to ROOT/report only for a sweep root)")
+        png_dir = Path(dirs[0]) / "report"
+    a = an.analyze(runs, phi_b=phi_b, groups=groups)
     out = Path(png_dir)
     out.mkdir(parents=True, exist_ok=True)
     files = {
@@ -177,13 +249,20 @@ def report(
             "value": an._json_num(cp),
             "error": an._json_num(ce),
         }
+    if a.ensemble is not None:
+        ens_path = out / "ensemble.parquet"
+        write_units_table(a.ensemble, ens_path)
+        files["ensemble"] = str(ens_path)
     doc: dict[str, Any] = {
-        "runs": [{"path": str(r.path), "R": r.R} for r in runs],
+        "runs": [{"path": str(r.path), "R": r.R} for r in a.runs],
         "constants": {"rho": a.rho, "g": a.g, "d": a.d, "phi_b": a.phi_b},
         "paper": {"nu_v": 2.0, "nu_phi": 4.0, "v0_over_sqrt_2gR": 1.0, "eq3_constant": an.eq3_constant(2.0, 4.0)},
         "fits": fits,
         "skipped": {_FIT_KEYS.get(k, k): v for k, v in a.skipped.items()},
+        "w_errors": a.w_errors,
     }
+    if a.ensemble is not None:
+        doc["ensemble"] = [{k: an._json_num(v) for k, v in r.items()} for r in a.ensemble.iter_rows(named=True)]
     fits_path = out / "fits.json"
     fits_path.write_text(json.dumps(doc, indent=2, allow_nan=False) + "\n")
     files["fits"] = str(fits_path)
@@ -198,8 +277,12 @@ def _parser() -> ArgumentParser:
         description="Analyse finished siloflow runs (one per outlet radius): profiles, collapses, "
         "v(0) vs sqrt(2gR), phi(0)(R), W(R) against Eq. 3 and Beverloo (Maza et al. 2013).",
     )
-    p.add_argument("outdirs", nargs="+", metavar="OUTDIR", help="run directories written by `siloflow run`")
-    p.add_argument("--png", required=True, metavar="DIR", help="directory for the figures, sweep.parquet, fits.json")
+    p.add_argument(
+        "outdirs", nargs="+", metavar="OUTDIR", help="run directories written by `siloflow run`, or one sweep root (`siloflow sweep --out`)"
+    )
+    p.add_argument(
+        "--png", metavar="DIR", help="directory for the figures, sweep.parquet, fits.json (default for a sweep root: ROOT/report)"
+    )
     p.add_argument("--phi-b", type=float, default=an.PHI_BULK, help="bulk volume fraction for Beverloo (default 0.64)")
     return p
 

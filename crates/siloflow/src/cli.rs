@@ -16,7 +16,7 @@ use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 
 /// Subcommands provided by the Python package, not by this parser.
-pub const PYTHON_COMMANDS: &[&str] = &["report", "converge", "export", "render"];
+pub const PYTHON_COMMANDS: &[&str] = &["report", "converge", "export", "render", "sweep"];
 
 #[derive(Parser)]
 #[command(
@@ -127,6 +127,12 @@ enum Command {
     /// A picture of one particle snapshot's mid-plane (needs the Python package).
     Render {
         /// Run directory, then --png FILE and --snapshot K.
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        args: Vec<OsString>,
+    },
+    /// Scenes x seeds on a Dask cluster, into Hive-partitioned Parquet (needs the Python package).
+    Sweep {
+        /// Scene files, then --out ROOT and options.
         #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
         args: Vec<OsString>,
     },
@@ -338,7 +344,8 @@ where
         Command::Report { .. }
         | Command::Converge { .. }
         | Command::Export { .. }
-        | Command::Render { .. } => Err(RunError::Input(format!(
+        | Command::Render { .. }
+        | Command::Sweep { .. } => Err(RunError::Input(format!(
             "siloflow {} is provided by the Python package: pip install . and run the `siloflow` command it installs",
             PYTHON_COMMANDS.iter().find(|c| args0.iter().any(|a| a == *c)).unwrap_or(&"report")
         ))),

@@ -1,0 +1,197 @@
+"""``siloflow sweep`` on a 2-worker Dask LocalCluster with the micro silo: Hive-partitioned
+tables and runs.parquet, crossings bit for bit those of a single run, one fill per settled state,
+a bad scene recorded while the others finish, an idempotent rerun, a worker killed after a
+checkpoint whose run resumes, and the ensemble SE of the report against a hand computation."""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import shutil
+from pathlib import Path
+
+import numpy as np
+import polars as pl
+import pyarrow as pa
+import pyarrow.parquet as pq
+import pytest
+
+pytest.importorskip("distributed")
+
+from siloflow import analysis as an  # noqa: E402
+from siloflow.report import main as report_main  # noqa: E402
+from siloflow.report import report  # noqa: E402
+from siloflow.sweep import KILL_ENV, TABLES  # noqa: E402
+from siloflow.sweep import main as sweep_main  # noqa: E402
+from siloflow.sweep import sweep as run_sweep  # noqa: E402
+
+SEEDS = [1, 2]
+#: The second scene differs from the micro silo in the outlet only, so both share each seed's
+#: fill. (An outlet of 3.84 r_p arches in this silo; 4.8 r_p flows.)
+WIDER = {"outlet.radius": 0.075}
+
+
+@pytest.fixture(scope="module")
+def scenes(micro_silo, tmp_path_factory):
+    d = tmp_path_factory.mktemp("sweep_scenes")
+    (d / "micro.toml").write_text(micro_silo.to_toml())
+    (d / "wider.toml").write_text(micro_silo.replace(WIDER).to_toml())
+    # A scene that does not validate: a negative outlet radius.
+    bad = micro_silo.to_toml().replace("[outlet]\nradius = 0.07", "[outlet]\nradius = -0.07")
+    assert bad != micro_silo.to_toml()
+    (d / "bad.toml").write_text(bad)
+    return d
+
+
+@pytest.fixture(scope="module")
+def swept(scenes, tmp_path_factory):
+    """One sweep of micro, wider and bad × seeds 1, 2 on two workers."""
+    root = tmp_path_factory.mktemp("sweep_root")
+    paths = [scenes / "micro.toml", scenes / "wider.toml", scenes / "bad.toml"]
+    df = run_sweep(paths, root, seed_list=SEEDS, workers=2, threads_per_worker=1)
+    return root, df
+
+
+def _part(root: Path, table: str, scene: str, seed: int) -> Path:
+    return root / table / f"scene={scene}" / f"seed={seed}" / "part-0.parquet"
+
+
+def _read(path: Path) -> pa.Table:
+    """One partition file as the engine wrote it (polars would drop the fields' non-null flag)."""
+    return pq.ParquetFile(path).read()
+
+
+def test_a_two_worker_sweep_writes_partitions_and_runs_parquet(swept):
+    root, df = swept
+    assert df.height == 6
+    assert df.columns[: len(an.SWEEP_SCHEMA)] == list(an.SWEEP_SCHEMA)
+    on_disk = pl.read_parquet(root / "runs.parquet")
+    assert on_disk.equals(df)
+    ok = df.filter(pl.col("status") == "finished")
+    assert sorted(zip(ok["scene"], ok["seed"])) == [("micro", 1), ("micro", 2), ("wider", 1), ("wider", 2)]
+    assert ok["W"].is_not_null().all() and (ok["wall_time_s"] > 0).all() and (ok["particle_steps_per_s"] > 0).all()
+    assert not ok["skipped"].any()
+    # One fill per seed: micro and wider differ only in the outlet.
+    assert len(list((root / "fills").iterdir())) == 2
+    # The whole sweep's crossings read lazily with the partitions as columns.
+    lazy = pl.scan_parquet(str(root) + "/crossings/**/*.parquet", hive_partitioning=True)
+    counts = lazy.group_by("scene", "seed").agg(pl.len()).collect()
+    assert sorted(counts["scene"].unique()) == ["micro", "wider"]
+    for row in counts.iter_rows(named=True):
+        one = pl.read_parquet(_part(root, "crossings", row["scene"], row["seed"]))
+        assert row["len"] == one.height > 0
+    for name in TABLES:
+        for scene, seed in zip(ok["scene"], ok["seed"]):
+            assert _part(root, name, scene, seed).is_file()
+
+
+def test_sweep_crossings_are_bit_identical_to_a_single_run(swept, micro_silo, micro_run, tmp_path):
+    root, _ = swept
+    a = _read(_part(root, "crossings", "micro", 1))
+    assert a.equals(micro_run.crossings())
+    # The other scene and seed, on the fill it shared: as a single run of that scene and seed.
+    single = micro_silo.replace({**WIDER, "run.seed": 2}).run(out=tmp_path / "wider2")
+    b = _read(_part(root, "crossings", "wider", 2))
+    assert b.equals(single.crossings())
+
+
+def test_a_bad_scene_is_recorded_and_the_others_finish(swept):
+    root, df = swept
+    bad = df.filter(pl.col("scene") == "bad")
+    assert bad.height == 2 and (bad["status"] == "failed").all()
+    assert all("outlet.radius" in r and "-0.07" in r for r in bad["reason"])
+    assert bad["W"].is_null().all()
+    assert not (root / "crossings" / "scene=bad").exists()
+    assert (df.filter(pl.col("scene") != "bad")["status"] == "finished").all()
+
+
+def test_a_rerun_skips_finished_runs_and_changes_nothing(swept, scenes, tmp_path):
+    root0, df0 = swept
+    root = tmp_path / "root"
+    shutil.copytree(root0, root)
+    before = {p.relative_to(root): p.read_bytes() for p in root.glob("*/scene=*/seed=*/part-0.parquet")}
+    df = run_sweep([scenes / "micro.toml", scenes / "wider.toml"], root, seed_list=SEEDS, workers=1, threads_per_worker=1)
+    assert df["skipped"].all() and (df["status"] == "finished").all()
+    after = {p.relative_to(root): p.read_bytes() for p in root.glob("*/scene=*/seed=*/part-0.parquet")}
+    assert after == before
+    cols = [c for c in df.columns if c not in ("skipped", "path")]
+    assert df.select(cols).equals(df0.filter(pl.col("scene") != "bad").select(cols))
+    # Another text of the scene file (a comment only) is another run: rerun, not skipped.
+    changed = tmp_path / "wider.toml"
+    changed.write_text((scenes / "wider.toml").read_text() + "# edited\n")
+    # Through a client of one's own, with the engine threads left to the worker: its cores.
+    from distributed import Client, LocalCluster
+
+    with LocalCluster(n_workers=1, threads_per_worker=1, dashboard_address=None) as cluster, Client(cluster) as client:
+        df2 = run_sweep([changed], root, seed_list=[2], client=client)
+    assert df2["status"].to_list() == ["finished"] and not df2["skipped"].any()
+    summary = json.loads((root / "runs" / "scene=wider" / "seed=2" / "run.json").read_text())
+    assert summary["threads"] == len(os.sched_getaffinity(0))
+    assert after[Path("crossings/scene=wider/seed=2/part-0.parquet")] == _part(root, "crossings", "wider", 2).read_bytes()
+
+
+def test_a_worker_killed_after_a_checkpoint_is_retried_and_resumes(scenes, micro_silo, micro_run, tmp_path, monkeypatch):
+    marker = tmp_path / "killed"
+    monkeypatch.setenv(KILL_ENV, str(marker))
+    root = tmp_path / "root"
+    df = run_sweep([scenes / "micro.toml"], root, seed_list=[1], workers=2, threads_per_worker=1)
+    assert marker.is_file(), "the hook did not kill the worker"
+    assert df["status"].to_list() == ["finished"]
+    run_dir = root / "runs" / "scene=micro" / "seed=1"
+    task = json.loads((run_dir / "task.json").read_text())
+    d = micro_silo.scene["discharge"]
+    t_open = micro_run.summary["t_open_s"]
+    # The retry continued from the checkpoint the killed attempt wrote halfway through.
+    assert task["resumed_at_s"] == [pytest.approx(t_open + 0.5 * (d["transient"] + d["duration"]), abs=1e-9)]
+    a = _read(_part(root, "crossings", "micro", 1))
+    assert a.equals(micro_run.crossings())
+
+
+def test_the_report_of_a_sweep_gives_the_ensemble_se(swept, tmp_path):
+    root, df = swept
+    res = report([root], tmp_path / "png", stream=io.StringIO())
+    ens = {r["scene"]: r for r in res["ensemble"]}
+    assert res["w_errors"] == "ensemble"
+    assert sorted(ens) == ["micro", "wider"]
+    for scene in ("micro", "wider"):
+        rows = df.filter(pl.col("scene") == scene)
+        w, se = rows["W"].to_numpy(), rows["W_se"].to_numpy()
+        n = w.size
+        sd = np.sqrt(((w - w.mean()) ** 2).sum() / (n - 1))
+        e = ens[scene]
+        assert e["n_seeds"] == n == 2
+        assert e["W_mean"] == pytest.approx(w.mean(), rel=1e-12)
+        assert e["W_seed_sd"] == pytest.approx(sd, rel=1e-12)
+        assert e["W_mean_se"] == pytest.approx(sd / np.sqrt(n), rel=1e-12)
+        assert e["W_blocking_se"] == pytest.approx(se.mean(), rel=1e-12)
+        assert e["seed_sd_over_blocking_se"] == pytest.approx(sd / se.mean(), rel=1e-12)
+    assert pl.read_parquet(tmp_path / "png" / "ensemble.parquet").height == 2
+    assert "W across seeds" in res["summary"]
+    # The command with the sweep root alone writes ROOT/report.
+    copy = tmp_path / "root"
+    shutil.copytree(root, copy)
+    assert report_main([str(copy)]) == 0
+    assert (copy / "report" / "fits.json").is_file()
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--seeds", "0"], "invalid seeds = 0: allowed an integer 1 <= seeds <= 100000"),
+        (["--workers", "0"], "invalid workers = 0: allowed an integer 1 <= workers <= 1024"),
+        (["--seed-list", "3", "3"], "invalid seed_list: seed 3 is given twice"),
+        (["--seeds", "2", "--seed-list", "1"], "not allowed with argument"),
+        (["--threads-per-worker", "0"], "invalid threads_per_worker = 0"),
+    ],
+)
+def test_bad_sweep_input_is_one_line_and_exit_code_2(scenes, tmp_path, capsys, args, message):
+    code = sweep_main([str(scenes / "micro.toml"), "--out", str(tmp_path / "o"), *args])
+    err = capsys.readouterr().err
+    assert code == 2 and err.startswith("error: ") and message in err and err.count("\n") == 1
+
+
+def test_a_missing_scene_file_is_refused(tmp_path, capsys):
+    code = sweep_main([str(tmp_path / "nope.toml"), "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err
+    assert code == 2 and f"invalid scene {tmp_path / 'nope.toml'}: no such file" in err
