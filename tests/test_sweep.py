@@ -41,14 +41,16 @@ def scenes(micro_silo, tmp_path_factory):
     bad = micro_silo.to_toml().replace("[outlet]\nradius = 0.07", "[outlet]\nradius = -0.07")
     assert bad != micro_silo.to_toml()
     (d / "bad.toml").write_text(bad)
+    # A valid scene whose column cannot settle in its fill.max_time: its runs fail at run time.
+    (d / "unsettled.toml").write_text(micro_silo.replace({"fill.max_time": 0.1}).to_toml())
     return d
 
 
 @pytest.fixture(scope="module")
 def swept(scenes, tmp_path_factory):
-    """One sweep of micro, wider and bad × seeds 1, 2 on two workers."""
+    """One sweep of micro, wider, bad and unsettled × seeds 1, 2 on two workers."""
     root = tmp_path_factory.mktemp("sweep_root")
-    paths = [scenes / "micro.toml", scenes / "wider.toml", scenes / "bad.toml"]
+    paths = [scenes / "micro.toml", scenes / "wider.toml", scenes / "bad.toml", scenes / "unsettled.toml"]
     df = run_sweep(paths, root, seed_list=SEEDS, workers=2, threads_per_worker=1)
     return root, df
 
@@ -64,7 +66,7 @@ def _read(path: Path) -> pa.Table:
 
 def test_a_two_worker_sweep_writes_partitions_and_runs_parquet(swept):
     root, df = swept
-    assert df.height == 6
+    assert df.height == 8
     assert df.columns[: len(an.SWEEP_SCHEMA)] == list(an.SWEEP_SCHEMA)
     on_disk = pl.read_parquet(root / "runs.parquet")
     assert on_disk.equals(df)
@@ -72,8 +74,9 @@ def test_a_two_worker_sweep_writes_partitions_and_runs_parquet(swept):
     assert sorted(zip(ok["scene"], ok["seed"])) == [("micro", 1), ("micro", 2), ("wider", 1), ("wider", 2)]
     assert ok["W"].is_not_null().all() and (ok["wall_time_s"] > 0).all() and (ok["particle_steps_per_s"] > 0).all()
     assert not ok["skipped"].any()
-    # One fill per seed: micro and wider differ only in the outlet.
-    assert len(list((root / "fills").iterdir())) == 2
+    # One fill per seed for micro and wider (they differ only in the outlet), one per seed for
+    # unsettled (another fill.max_time).
+    assert len(list((root / "fills").iterdir())) == 4
     # The whole sweep's crossings read lazily with the partitions as columns.
     lazy = pl.scan_parquet(str(root) + "/crossings/**/*.parquet", hive_partitioning=True)
     counts = lazy.group_by("scene", "seed").agg(pl.len()).collect()
@@ -96,14 +99,18 @@ def test_sweep_crossings_are_bit_identical_to_a_single_run(swept, micro_silo, mi
     assert b.equals(single.crossings())
 
 
-def test_a_bad_scene_is_recorded_and_the_others_finish(swept):
+def test_failing_runs_are_recorded_and_the_others_finish(swept):
     root, df = swept
     bad = df.filter(pl.col("scene") == "bad")
     assert bad.height == 2 and (bad["status"] == "failed").all()
     assert all("outlet.radius" in r and "-0.07" in r for r in bad["reason"])
     assert bad["W"].is_null().all()
     assert not (root / "crossings" / "scene=bad").exists()
-    assert (df.filter(pl.col("scene") != "bad")["status"] == "finished").all()
+    unsettled = df.filter(pl.col("scene") == "unsettled")
+    assert unsettled.height == 2 and (unsettled["status"] == "failed").all()
+    assert all(r.startswith("fill: the column did not settle") and "fill.max_time = 0.1 s" in r for r in unsettled["reason"])
+    assert not (root / "crossings" / "scene=unsettled").exists()
+    assert (df.filter(~pl.col("scene").is_in(["bad", "unsettled"]))["status"] == "finished").all()
 
 
 def test_a_rerun_skips_finished_runs_and_changes_nothing(swept, scenes, tmp_path):
@@ -113,10 +120,12 @@ def test_a_rerun_skips_finished_runs_and_changes_nothing(swept, scenes, tmp_path
     before = {p.relative_to(root): p.read_bytes() for p in root.glob("*/scene=*/seed=*/part-0.parquet")}
     df = run_sweep([scenes / "micro.toml", scenes / "wider.toml"], root, seed_list=SEEDS, workers=1, threads_per_worker=1)
     assert df["skipped"].all() and (df["status"] == "finished").all()
+    cols = [c for c in df.columns if c not in ("skipped", "path")]
+    # runs.parquet keeps the earlier sweep's rows of the scenes this one did not run.
+    assert pl.read_parquet(root / "runs.parquet").select(cols).equals(df0.select(cols))
     after = {p.relative_to(root): p.read_bytes() for p in root.glob("*/scene=*/seed=*/part-0.parquet")}
     assert after == before
-    cols = [c for c in df.columns if c not in ("skipped", "path")]
-    assert df.select(cols).equals(df0.filter(pl.col("scene") != "bad").select(cols))
+    assert df.select(cols).equals(df0.filter(pl.col("status") == "finished").select(cols))
     # Another text of the scene file (a comment only) is another run: rerun, not skipped.
     changed = tmp_path / "wider.toml"
     changed.write_text((scenes / "wider.toml").read_text() + "# edited\n")
@@ -195,3 +204,15 @@ def test_a_missing_scene_file_is_refused(tmp_path, capsys):
     code = sweep_main([str(tmp_path / "nope.toml"), "--out", str(tmp_path / "o")])
     err = capsys.readouterr().err
     assert code == 2 and f"invalid scene {tmp_path / 'nope.toml'}: no such file" in err
+
+
+def test_the_command_exits_1_when_a_run_failed_and_names_it(swept, scenes, tmp_path, capsys):
+    root0, _ = swept
+    root = tmp_path / "root"
+    shutil.copytree(root0, root)
+    argv = [str(scenes / "micro.toml"), str(scenes / "bad.toml"), "--out", str(root), "--seed-list", "1", "--workers", "1"]
+    assert sweep_main(argv) == 1
+    out = capsys.readouterr().out
+    assert "siloflow sweep: 1 of 2 run(s) finished (1 skipped as done before)" in out
+    assert "failed: scene=bad seed=1: invalid outlet.radius" in out
+    assert sweep_main(argv[:1] + argv[2:]) == 0

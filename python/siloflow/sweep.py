@@ -9,7 +9,8 @@ cluster (dask-jobqueue, Kubernetes, ``dask scheduler``).
 
 What ROOT holds::
 
-    ROOT/runs.parquet                       one row per run (the report's sweep schema + sweep columns)
+    ROOT/runs.parquet                       one row per run (the report's sweep schema + sweep columns),
+                                            the runs of earlier sweeps into ROOT included
     ROOT/crossings/scene=<stem>/seed=<seed>/part-0.parquet    (likewise flow/, profiles/, packing/)
     ROOT/runs/scene=<stem>/seed=<seed>/     the run directory (run.json, checkpoint, tables, task.json)
     ROOT/fills/<key>/                       the settled states (fill.json, settled.bin)
@@ -410,7 +411,8 @@ def sweep(
     quiet: bool = True,
 ) -> pl.DataFrame:
     """Runs every scene with every seed on Dask and writes the sweep root ``out`` (see the module
-    docstring); returns ``runs.parquet`` as a DataFrame.
+    docstring); returns this sweep's rows of ``runs.parquet`` as a DataFrame (the file also
+    keeps the rows of earlier sweeps into ``out`` for the (scene, seed) pairs this one did not run).
 
     ``seeds=N`` runs seeds 1…N, ``seed_list`` the given ones, replacing each scene's run.seed
     (neither: the scenes' own seeds). ``workers=N`` starts a LocalCluster of N workers (default
@@ -429,7 +431,8 @@ def sweep(
     if scheduler is not None and not str(scheduler).strip():
         raise ValueError("invalid scheduler = '': allowed an address such as tcp://host:8786")
     tasks = make_tasks(scenes, seed_vals)
-    root = Path(out)
+    # Absolute: the workers of a cluster run elsewhere, in another directory.
+    root = Path(out).absolute()
     root.mkdir(parents=True, exist_ok=True)
     try:
         import distributed
@@ -467,9 +470,7 @@ def sweep(
         if cluster is not None:
             cluster.close()
     df = runs_frame(results)
-    from .report import write_units_table
-
-    write_units_table(df, root / "runs.parquet")
+    _write_runs(root / "runs.parquet", df)
     if not quiet:
         ok = int((df["status"] == "finished").sum())
         sk = int(df["skipped"].sum())
@@ -477,6 +478,21 @@ def sweep(
         for row in df.filter(pl.col("status") != "finished").iter_rows(named=True):
             print(f"  failed: scene={row['scene']} seed={row['seed']}: {row['reason']}")
     return df
+
+
+def _write_runs(path: Path, df: pl.DataFrame) -> None:
+    """Writes ``runs.parquet``: this sweep's rows, and an earlier sweep's rows of the (scene,
+    seed) pairs this one did not run (a sweep extended with more seeds or scenes keeps them)."""
+    from .report import write_units_table
+
+    if path.is_file():
+        old = pl.read_parquet(path)
+        if old.columns == df.columns:
+            ran = set(zip(df["scene"].to_list(), df["seed"].to_list()))
+            keep = [(sc, se) not in ran for sc, se in zip(old["scene"].to_list(), old["seed"].to_list())]
+            old = old.filter(pl.Series(keep, dtype=pl.Boolean)).cast(dict(df.schema))
+            df = pl.concat([df, old]).sort(["scene", "seed"], nulls_last=True)
+    write_units_table(df, path)
 
 
 def _submit(client: Any, root: str, tasks: list[Task], threads: Optional[int]) -> list[dict[str, Any]]:
