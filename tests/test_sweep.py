@@ -216,3 +216,14 @@ def test_the_command_exits_1_when_a_run_failed_and_names_it(swept, scenes, tmp_p
     assert "siloflow sweep: 1 of 2 run(s) finished (1 skipped as done before)" in out
     assert "failed: scene=bad seed=1: invalid outlet.radius" in out
     assert sweep_main(argv[:1] + argv[2:]) == 0
+
+
+def test_a_run_whose_worker_dies_too_often_is_recorded(scenes, tmp_path, monkeypatch):
+    import dask
+
+    monkeypatch.setenv(KILL_ENV, str(tmp_path / "killed"))
+    with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
+        df = run_sweep([scenes / "micro.toml"], tmp_path / "root", seed_list=[1], workers=1, threads_per_worker=1)
+    assert df["status"].to_list() == ["failed"]
+    assert df["reason"][0].startswith("KilledWorker: ")
+    assert df["W"].is_null().all()

@@ -506,7 +506,16 @@ def _submit(client: Any, root: str, tasks: list[Task], threads: Optional[int]) -
                 fills[t.fill_key] = client.submit(fill_task, root, t, threads, key=f"fill-{t.fill_key[:16]}-{t.key[:8]}", pure=False)
             fut_fill = fills[t.fill_key]
         futures.append(client.submit(run_task, root, t, fut_fill, threads, key=f"run-{t.stem}-{t.key[:16]}", pure=False))
-    return client.gather(futures)
+    results = []
+    for t, f in zip(tasks, futures):
+        try:
+            results.append(f.result())
+        except Exception as e:  # e.g. KilledWorker: its worker died more often than allowed
+            reason = f"{type(e).__name__}: " + " ".join(str(e).split())
+            results.append(
+                {"task": asdict(t), "seed": t.seed, "run_dir": None, "skipped": False, "status": "failed", "reason": reason}
+            )
+    return results
 
 
 def _parser() -> Any:
