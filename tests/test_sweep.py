@@ -17,14 +17,12 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
-pytest.importorskip("distributed")
-
-from siloflow import analysis as an  # noqa: E402
-from siloflow.report import main as report_main  # noqa: E402
-from siloflow.report import report  # noqa: E402
-from siloflow.sweep import KILL_ENV, TABLES  # noqa: E402
-from siloflow.sweep import main as sweep_main  # noqa: E402
-from siloflow.sweep import sweep as run_sweep  # noqa: E402
+from siloflow import analysis as an
+from siloflow.report import main as report_main
+from siloflow.report import report
+from siloflow.sweep import KILL_ENV, TABLES
+from siloflow.sweep import main as sweep_main
+from siloflow.sweep import sweep as run_sweep
 
 SEEDS = [1, 2]
 #: The second scene differs from the micro silo in the outlet only, so both share each seed's

@@ -16,9 +16,9 @@ What ROOT holds::
     ROOT/fills/<key>/                       the settled states (fill.json, settled.bin)
 
 Faults. A task whose worker dies is run again by Dask (up to ``distributed.scheduler.
-allowed-failures`` times); the retry resumes the run (or the fill) from its checkpoint. A rerun
-of the sweep skips runs whose ``run.json`` says complete and whose ``task.json`` has the same key
-(SHA-256 of the scene file's text and the seed). A run that fails (a bad scene, a fill that does
+allowed-failures`` times, then it is a failed row); the retry resumes the run (or the fill) from
+its checkpoint. A rerun of the sweep skips runs whose ``run.json`` says complete and whose
+``task.json`` has the same key (SHA-256 of the scene file's text and the seed). A run that fails (a bad scene, a fill that does
 not settle, a guard stop) is a row with status ``failed`` and its reason; the others go on. Every
 file the sweep writes is written to a temporary name and renamed.
 
@@ -33,7 +33,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import math
 import os
 import shutil
 import sys
