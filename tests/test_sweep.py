@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import io
 import json
-import os
 import shutil
 from pathlib import Path
 
@@ -20,7 +19,7 @@ import pytest
 from siloflow import analysis as an
 from siloflow.report import main as report_main
 from siloflow.report import report
-from siloflow.sweep import KILL_ENV, TABLES
+from siloflow.sweep import KILL_ENV, TABLES, _cores
 from siloflow.sweep import main as sweep_main
 from siloflow.sweep import sweep as run_sweep
 
@@ -134,7 +133,7 @@ def test_a_rerun_skips_finished_runs_and_changes_nothing(swept, scenes, tmp_path
         df2 = run_sweep([changed], root, seed_list=[2], client=client)
     assert df2["status"].to_list() == ["finished"] and not df2["skipped"].any()
     summary = json.loads((root / "runs" / "scene=wider" / "seed=2" / "run.json").read_text())
-    assert summary["threads"] == len(os.sched_getaffinity(0))
+    assert summary["threads"] == _cores()
     assert after[Path("crossings/scene=wider/seed=2/part-0.parquet")] == _part(root, "crossings", "wider", 2).read_bytes()
 
 
