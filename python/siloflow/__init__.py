@@ -12,7 +12,9 @@ layer:
   (the paper's figures), and ``siloflow report`` on top of them;
 * :mod:`siloflow.converge`: error against run time over a ladder of cheaper settings
   (``siloflow converge``; the package is callable, ``siloflow.converge(scene, out, ...)``), and
-  :func:`contact_study`, the error order of a single contact.
+  :func:`contact_study`, the error order of a single contact;
+* :func:`sweep`: scenes × seeds on a Dask cluster into Hive-partitioned Parquet
+  (``siloflow sweep``).
 
 Every table leaves the engine as Arrow (``pyarrow.Table``); units are SI and stored as each
 field's ``unit`` metadata.
@@ -28,6 +30,9 @@ from siloflow.converge import contact_study
 from siloflow.silo import Run, Settled, Silo
 from siloflow.simulation import Simulation
 
+# Sweeps on Dask (``siloflow sweep``): ``siloflow.sweep(scenes, out, seeds=..., workers=...)``.
+from siloflow.sweep import sweep  # noqa: E402
+
 __all__ = [
     "Material",
     "Run",
@@ -40,4 +45,5 @@ __all__ = [
     "contact_time",
     "converge",
     "schemas",
+    "sweep",
 ]

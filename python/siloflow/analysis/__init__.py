@@ -46,7 +46,15 @@ from __future__ import annotations
 
 from siloflow.analysis.collapse import ProfilesLike, collapse_packing, collapse_velocity, fit_profile, profile_shape
 from siloflow.analysis.frames import ArrayLike, Table, crossing_directions
-from siloflow.analysis.pipeline import DECOMPOSITION_TERMS, FIT_NAMES, Analysis, analyze, sweep_table
+from siloflow.analysis.pipeline import (
+    DECOMPOSITION_TERMS,
+    FIT_NAMES,
+    SWEEP_SCHEMA,
+    Analysis,
+    analyze,
+    sweep_row,
+    sweep_table,
+)
 from siloflow.analysis.profiles import bin_edges, packing_profile, split_profiles, velocity_profile
 from siloflow.analysis.results import Estimate, Fit, Profile, json_num
 from siloflow.analysis.run import Run, RunResults, load_run, load_runs, read_run
@@ -97,6 +105,8 @@ __all__ = [
     "read_run",
     "split_profiles",
     "sweep_table",
+    "sweep_row",
+    "SWEEP_SCHEMA",
     "v0_vs_sqrt2gR",
     "velocity_profile",
     "w_eq3_model",

@@ -137,6 +137,50 @@ def _mean_se(x: Array) -> tuple[float, float]:
     return mean, se
 
 
+def _profile_batches(t0: float, t1: float, block_len: float) -> Optional[int]:
+    """The profiles' batch count, as the engine's: the window over W's blocking length, 2 to 32
+    batches; None without a blocking length (then the SEs treat the samples as independent)."""
+    if not (math.isfinite(block_len) and block_len > 0.0 and t1 > t0):
+        return None
+    return int(min(max(math.floor((t1 - t0) / block_len), 2), 32))
+
+
+def _batched_velocity_se(t: Array, vz: Array, d: Array, t0: float, t1: float, batches: int) -> float:
+    """dem-sampling's ``BatchedVelocity::se`` for one pool of crossings: the ratio v = S/N over
+    ``batches`` equal batches of [t0, t1), SE² = B/(B − 1) Σ_b (S_b − v N_b)² / N²; NaN when the
+    net count is not positive or fewer than two batches hold a crossing."""
+    if t.size == 0:
+        return math.nan
+    b = np.minimum(((t - t0) / (t1 - t0) * batches).astype(np.int64), batches - 1)
+    if np.unique(b).size < 2:
+        return math.nan
+    s_b = np.bincount(b, weights=vz, minlength=batches)
+    n_b = np.bincount(b, weights=d, minlength=batches)
+    net = float(n_b.sum())
+    if net <= 0:
+        return math.nan
+    v = float(s_b.sum()) / net
+    ss = float(np.sum((s_b - v * n_b) ** 2))
+    return math.sqrt(batches / (batches - 1) * ss) / net
+
+
+def _snapshot_batch_se(values: Array, batches: int) -> float:
+    """dem-sampling's ``snapshot_batch_se`` for one bin: the means of ``batches`` runs of
+    consecutive snapshots (NaN values skipped), SE = s(means)/√m over the m batches with a value;
+    NaN for m < 2."""
+    k = values.size
+    means = []
+    for j in range(batches):
+        chunk = values[j * k // batches : (j + 1) * k // batches]
+        chunk = chunk[~np.isnan(chunk)]
+        if chunk.size:
+            means.append(float(chunk.mean()))
+    if len(means) < 2:
+        return math.nan
+    m = np.asarray(means)
+    return float(m.std(ddof=1) / math.sqrt(m.size))
+
+
 @dataclass(frozen=True)
 class WindowResult:
     """The results of one sampling window of a run (the same definitions as run.json)."""
@@ -195,6 +239,10 @@ def window_results(run_dir: PathLike, t0: Optional[float] = None, t1: Optional[f
       max(1, nbins/4).
     * φ(r): mean and SE over the packing snapshots with t0 − 1e-9 ≤ time ≤ t1 + 1e-9; φ(0) its
       central bin.
+    * The SEs of v(r), v(0) and φ(r) are batch means over the window when it has a blocking
+      length (≥ 64 crossings): as many batches as blocking lengths fit in the window, 2 to 32
+      (:func:`_batched_velocity_se`, :func:`_snapshot_batch_se`); otherwise those of
+      independent samples.
     * W from the profiles: −ρ Σ_k φ_k v_k π (r_{k+1}² − r_k²) with the propagated SE (empty bins
       count as zero).
     """
@@ -241,12 +289,21 @@ def window_results(run_dir: PathLike, t0: Optional[float] = None, t1: Optional[f
     v_se = np.full(nb, math.nan)
     for k in range(nb):
         v_mean[k], v_se[k] = _directed_mean_se(vz_in[k_of == k], d_in[k_of == k])
+    # Batch-means SEs when the window has a blocking length (as the engine's).
+    batches = _profile_batches(t0, t1, block_len) if rows >= BASE_BLOCKS else None
+    t_in = times[in_w][ok]
+    if batches is not None:
+        for k in range(nb):
+            sel = k_of == k
+            v_se[k] = _batched_velocity_se(t_in[sel], vz_in[sel], d_in[sel], t0, t1, batches)
     kmax = max(nb // 4, 1)
     kc = 1
     while kc < kmax and counts[:kc].sum() < 50:
         kc += 1
     inner = k_of < kc
     v0, v0_se = _directed_mean_se(vz_in[inner], d_in[inner]) if inner.any() else (math.nan, math.nan)
+    if batches is not None and inner.any():
+        v0_se = _batched_velocity_se(t_in[inner], vz_in[inner], d_in[inner], t0, t1, batches)
     # φ(r) and φ(0).
     pk = pl.read_parquet(run_dir / "packing.parquet")
     pk = pk.filter((pl.col("time") >= t0 - 1e-9) & (pl.col("time") <= t1 + 1e-9))
@@ -254,7 +311,10 @@ def window_results(run_dir: PathLike, t0: Optional[float] = None, t1: Optional[f
     phi_mean = np.full(nb, math.nan)
     phi_se = np.full(nb, math.nan)
     for k in range(nb):
-        phi_mean[k], phi_se[k] = _mean_se(pk.filter(pl.col("bin") == k)["phi"].to_numpy())
+        values = pk.filter(pl.col("bin") == k).sort("snapshot")["phi"].to_numpy()
+        phi_mean[k], phi_se[k] = _mean_se(values)
+        if batches is not None and n_snap:
+            phi_se[k] = _snapshot_batch_se(values, min(batches, n_snap))
     # W from the profiles.
     w_prof, w_prof_se = math.nan, math.nan
     if count and n_snap:
