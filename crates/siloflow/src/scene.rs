@@ -138,11 +138,11 @@ pub struct FillSection {
     /// Settling ends when the kinetic energy per particle falls below this, J.
     pub ke_threshold: f64,
     /// Settling threshold of the softened stages (all but the last), J per particle; default
-    /// `ke_threshold`. A column that meets `ke_threshold` is not yet at rest: in the paper's
-    /// 4.4 m column (the 8192-sphere analogue of `results/paper_R09_fill_attempt/`) it went on
-    /// compacting at 3–4 cm/s, and at the scene's stiffness that creep cost 0.42 s of simulated
-    /// time at the smallest Δt. A lower threshold here lets the creep end where a step is
-    /// cheaper (Δt·√soften), so the last stage only has to relax the stiffening.
+    /// `ke_threshold`. A lower value lets the column come to rest where a step is cheaper
+    /// (Δt·√soften). It does not spare the last stage its work: each stiffening sets the column
+    /// compacting again (docs/physics.md, the fill), and in the 8192-sphere analogue of the
+    /// paper's column (`results/paper_R09_fill_attempt/`) 1e-6 J made the fill longer (2.19 s
+    /// simulated against 1.32 s).
     #[serde(default)]
     pub soft_ke_threshold: Option<f64>,
     /// Longest settling time, s (the run stops with an error if the column has not settled).
@@ -177,6 +177,15 @@ pub struct FillSection {
     /// and the discharge's re-insertion pours onto them anyway.
     #[serde(default)]
     pub settle_below_top: f64,
+    /// Largest sinking speed of the settled column, m/s (default 0: not tested). The column is
+    /// cut into layers 10 d thick from the plate up to `settle_below_top` under the highest
+    /// sphere, and the last stage ends only once no layer's mean vertical velocity is below
+    /// −`max_sink_speed`. The kinetic energy alone can pass while the upper column is still
+    /// compacting as a whole: in the 8192-sphere analogue of the paper's column
+    /// (`results/paper_R09_fill_attempt/`) the layers at 3–4.5 m were sinking at 4–7 cm/s when
+    /// the mean kinetic energy reached 1e-4 J per particle.
+    #[serde(default)]
+    pub max_sink_speed: f64,
 }
 
 fn default_gas_fraction() -> f64 {
@@ -507,6 +516,7 @@ impl Scene {
         }
         non_negative("fill.gas_speed", f.gas_speed)?;
         non_negative("fill.settle_below_top", f.settle_below_top)?;
+        non_negative("fill.max_sink_speed", f.max_sink_speed)?;
         positive("fill.ke_threshold", f.ke_threshold)?;
         if let Some(t) = f.soft_ke_threshold {
             positive("fill.soft_ke_threshold", t)?;

@@ -181,6 +181,36 @@ pub fn settling_energy(sim: &Simulation, below_top: f64) -> f64 {
     }
 }
 
+/// The fastest sinking of the column, m/s (≥ 0): the largest −⟨v_z⟩ over layers
+/// `layer` thick from the plate (z = 0) up to `below_top` under the highest centre, each layer
+/// with at least 10 spheres (0 with none). A column whose kinetic energy has fallen can still be
+/// compacting as a whole: then every layer moves down together, the faster the higher.
+pub fn sink_speed(sim: &Simulation, below_top: f64, layer: f64) -> f64 {
+    let p = sim.particles();
+    if p.is_empty() || !(layer > 0.0) {
+        return 0.0;
+    }
+    let top = p.pos.iter().map(|x| x.z).fold(f64::NEG_INFINITY, f64::max) - below_top;
+    if !(top > 0.0) {
+        return 0.0;
+    }
+    let n = (top / layer).ceil().max(1.0) as usize;
+    let mut sum = vec![0.0; n];
+    let mut count = vec![0usize; n];
+    for (x, v) in p.pos.iter().zip(&p.vel) {
+        if x.z >= 0.0 && x.z < top {
+            let k = ((x.z / layer) as usize).min(n - 1);
+            sum[k] += v.z;
+            count[k] += 1;
+        }
+    }
+    sum.iter()
+        .zip(&count)
+        .filter(|(_, &c)| c >= 10)
+        .map(|(s, &c)| -s / c as f64)
+        .fold(0.0, f64::max)
+}
+
 /// One finished stage of the fill.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct StageLog {
@@ -196,6 +226,9 @@ pub struct StageLog {
     pub t_end: f64,
     /// Kinetic energy per particle at its end, J.
     pub ke_per_particle: f64,
+    /// The column's fastest sinking at its end ([`sink_speed`]), m/s.
+    #[serde(default)]
+    pub sink_speed_m_s: f64,
     /// Largest overlap at its end over the smaller radius.
     pub max_overlap_over_radius: f64,
     /// Wall-clock time spent in it, s.
@@ -286,6 +319,7 @@ pub fn report(sim: &Simulation, scene: &Scene) -> serde_json::Value {
         "bulk_region": {"radius_m": r_core, "z_m": [z_lo, z_hi]},
         "coordination_number": 2.0 * pair_contacts as f64 / n.max(1) as f64,
         "max_overlap_over_radius": sim.max_overlap_ratio(),
+        "sink_speed_m_s": sink_speed(sim, scene.fill.settle_below_top, 20.0 * r),
         "bottom_pressure_pa": measured,
         "janssen_k": k,
         "janssen_saturation_pa": nan(p_sat),
