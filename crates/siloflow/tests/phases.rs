@@ -203,6 +203,7 @@ fn staged_fill_stiffens_to_the_scene() {
         "{guard}"
     );
     let rep = &f["report"];
+    assert_eq!(rep["warnings"], serde_json::json!([]), "{rep}");
     let p = rep["weight_over_area_pa"].as_f64().unwrap();
     let d = 2.0 * s.particles.radius;
     let delta_scale = p * d * d / s.material.kn / s.particles.radius;
@@ -263,7 +264,10 @@ fn the_settling_tests_hold_each_stage_until_met() {
     let sink = |f: &serde_json::Value| f["stages"][2]["sink_speed_m_s"].as_f64().unwrap();
     let loose_sink = sink(&loose);
     assert!(loose_sink > 0.0, "{loose}");
-    assert_eq!(loose["report"]["sink_speed_m_s"], loose["stages"][2]["sink_speed_m_s"]);
+    assert_eq!(
+        loose["report"]["sink_speed_m_s"],
+        loose["stages"][2]["sink_speed_m_s"]
+    );
     s.fill.soft_ke_threshold = None;
     s.fill.max_sink_speed = 0.1 * loose_sink;
     s.validate().unwrap();

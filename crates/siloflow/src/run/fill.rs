@@ -313,7 +313,18 @@ pub fn report(sim: &Simulation, scene: &Scene) -> serde_json::Value {
             serde_json::Value::Null
         }
     };
+    // A plate carrying more than the column's weight means the walls push the column down:
+    // stress locked in by a stiffening the packing could not relax (measured: 8.8 times the
+    // weight after five 2.5-fold stiffenings, results/paper_R09_fill_attempt/).
+    let over_weight = measured / hydrostatic;
+    let mut warnings = Vec::new();
+    if over_weight > 1.05 {
+        warnings.push(format!(
+            "the plate carries {over_weight:.2} times the column's weight: stress locked in by the stiffening (the walls hold the column down)"
+        ));
+    }
     serde_json::json!({
+        "warnings": warnings,
         "column_top_m": top,
         "bulk_phi": nan(bulk_phi),
         "bulk_region": {"radius_m": r_core, "z_m": [z_lo, z_hi]},
@@ -343,6 +354,40 @@ mod tests {
             ),
         );
         Scene::from_toml(&text).unwrap()
+    }
+
+    /// The report warns when the plate carries more than the column's weight: one sphere pressed
+    /// into the closed plate by δ = r/100 pushes it with k_n δ, 1e6 · 1.6e-4 = 156 N, against its
+    /// weight m g = 0.12 · 10 = 1.2 N; resting on it (δ = m g / k_n), no warning.
+    #[test]
+    fn a_plate_carrying_more_than_the_weight_is_flagged() {
+        let s = tiny("random", 0.3, 0.0);
+        let r = s.particles.radius;
+        let stages = s.fill_stages();
+        let last = stages.len() as u32 - 1;
+        let report_at = |depth: f64| {
+            let cfg =
+                super::super::engine_config(&s, super::super::Phase::Fill { stage: last }, None);
+            let mut sim = Simulation::new(cfg, 1).unwrap();
+            let at = ParticleInit::at_rest(Vec3::new(0.0, 0.05, r - depth), r);
+            sim.add_particles_with(&[at], dem_core::OverlapPolicy::Allow)
+                .unwrap();
+            // One step builds the contact list the report reads.
+            sim.step(1).unwrap();
+            report(&sim, &s)
+        };
+        let m = s.material.material().sphere_mass(r);
+        let g = s.gravity().norm();
+        let pressed = report_at(0.01 * r);
+        let w = pressed["warnings"].as_array().unwrap();
+        assert_eq!(w.len(), 1, "{pressed}");
+        assert!(w[0].as_str().unwrap().contains("locked in"), "{w:?}");
+        let resting = report_at(m * g / s.material.kn);
+        assert!(
+            resting["warnings"].as_array().unwrap().is_empty(),
+            "{resting}"
+        );
+        assert!((resting["bottom_over_weight"].as_f64().unwrap() - 1.0).abs() < 1e-6);
     }
 
     /// The lattice gas: every sphere inside the cylinder and above the plate, no two overlapping

@@ -946,6 +946,10 @@ impl<'a> Driver<'a> {
         // Count the time from here at the scene's Δt (the restore may use another Δt).
         self.sim.set_time_step(self.sim.config().dt)?;
         let report = fill::report(&self.sim, scene);
+        for w in report["warnings"].as_array().into_iter().flatten() {
+            self.progress
+                .log(format!("warning: {}", w.as_str().unwrap_or_default()));
+        }
         self.progress.log(format!(
             "settled at t = {now:.3} s (kinetic energy {ke:.2e} J per particle): top z = {:.4} m, bulk phi = {:.4}, largest overlap {:.2e} r_p",
             report["column_top_m"].as_f64().unwrap_or(f64::NAN),
