@@ -187,11 +187,11 @@ pub fn settling_energy(sim: &Simulation, below_top: f64) -> f64 {
 /// compacting as a whole: then every layer moves down together, the faster the higher.
 pub fn sink_speed(sim: &Simulation, below_top: f64, layer: f64) -> f64 {
     let p = sim.particles();
-    if p.is_empty() || !(layer > 0.0) {
+    if p.is_empty() || layer.is_nan() || layer <= 0.0 {
         return 0.0;
     }
     let top = p.pos.iter().map(|x| x.z).fold(f64::NEG_INFINITY, f64::max) - below_top;
-    if !(top > 0.0) {
+    if top.is_nan() || top <= 0.0 {
         return 0.0;
     }
     let n = (top / layer).ceil().max(1.0) as usize;
