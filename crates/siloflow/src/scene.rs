@@ -421,7 +421,9 @@ pub struct Derived {
     pub fill_steps_per_contact: Vec<f64>,
     /// Expected simulated time of the fill, s: the first stage settles in about 1.75 free-fall
     /// times of the gas's top onto the column (measured: 1.64 s on the paper scene, 0.65 s on the
-    /// tiny one), each stiffening stage takes its `stage_time`.
+    /// tiny one), each stiffening stage takes its `stage_time`, and the last one as long again as
+    /// the column's compaction after it (0.63 √(H/g), or 1.15 √(H/g) with `fill.max_sink_speed`;
+    /// measured on one 4.4 m column).
     pub fill_expected_time: f64,
     /// Expected particle-steps of the fill, millions.
     pub fill_expected_particle_steps: f64,
@@ -724,7 +726,25 @@ impl Scene {
         // (0.6) for the first stage, then each stiffening stage's shortest time.
         let drop = column_height * (0.6 / self.fill.gas_fraction - 1.0);
         let first = (1.75 * (2.0 * drop / g.max(1e-300)).sqrt()).min(self.fill.max_time);
-        let stiffen: Vec<f64> = stages[1..].iter().map(|_| self.fill.stage_time).collect();
+        // The last stiffening sets the column compacting again (docs/physics.md, the fill): on
+        // the one column measured (4.4 m, results/paper_R09_fill_attempt/) the last stage took
+        // 0.42 s to pass the kinetic-energy test alone and 0.76 s to stop sinking at 5 mm/s,
+        // 0.63 and 1.15 free-fall times √(H/g) of the column; scaled so for others.
+        let compaction = if stages.len() > 1 {
+            let t_h = (column_height / g.max(1e-300)).sqrt();
+            if self.fill.max_sink_speed > 0.0 {
+                1.15 * t_h
+            } else {
+                0.63 * t_h
+            }
+        } else {
+            0.0
+        };
+        let stiffen: Vec<f64> = stages[1..]
+            .iter()
+            .enumerate()
+            .map(|(i, _)| self.fill.stage_time + if i + 2 == stages.len() { compaction } else { 0.0 })
+            .collect();
         let fill_expected_time = first + stiffen.iter().sum::<f64>();
         let fill_steps = first / stages[0].dt
             + stages[1..]
