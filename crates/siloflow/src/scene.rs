@@ -743,7 +743,14 @@ impl Scene {
         let stiffen: Vec<f64> = stages[1..]
             .iter()
             .enumerate()
-            .map(|(i, _)| self.fill.stage_time + if i + 2 == stages.len() { compaction } else { 0.0 })
+            .map(|(i, _)| {
+                self.fill.stage_time
+                    + if i + 2 == stages.len() {
+                        compaction
+                    } else {
+                        0.0
+                    }
+            })
             .collect();
         let fill_expected_time = first + stiffen.iter().sum::<f64>();
         let fill_steps = first / stages[0].dt
