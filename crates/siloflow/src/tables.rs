@@ -662,6 +662,144 @@ pub fn all_schemas() -> Vec<(&'static str, SchemaRef)> {
     ]
 }
 
+// ---------------------------------------------------------------------------------------------
+// Reading back
+// ---------------------------------------------------------------------------------------------
+
+/// Column `name` of `batch` as f64 (any numeric type is cast), or an error naming the table and
+/// the column.
+fn column_as(
+    table: &str,
+    batch: &RecordBatch,
+    name: &str,
+    to: &DataType,
+) -> Result<Option<ArrayRef>, ArrowError> {
+    let Some(col) = batch.column_by_name(name) else {
+        return Ok(None);
+    };
+    if col.null_count() > 0 {
+        return Err(invalid(format!(
+            "{table}: column `{name}` has {} null values: allowed none",
+            col.null_count()
+        )));
+    }
+    arrow::compute::cast(col, to).map(Some).map_err(|e| {
+        invalid(format!(
+            "{table}: column `{name}` ({}): {e}",
+            col.data_type()
+        ))
+    })
+}
+
+fn required(table: &str, name: &str, col: Option<ArrayRef>) -> Result<ArrayRef, ArrowError> {
+    col.ok_or_else(|| invalid(format!("{table}: missing column `{name}`")))
+}
+
+/// Reads a `crossings` table ([`crossings_schema`]) back into crossings. A table without the
+/// `direction` column (written before upward crossings were recorded) holds downward crossings
+/// only, and reads as direction +1; any direction other than ±1 is an error naming the row.
+pub fn crossings_from_batches(batches: &[RecordBatch]) -> Result<Vec<Crossing>, ArrowError> {
+    let mut out = Vec::new();
+    for b in batches {
+        let f = |name: &str| -> Result<Vec<f64>, ArrowError> {
+            let col = required(
+                "crossings",
+                name,
+                column_as("crossings", b, name, &DataType::Float64)?,
+            )?;
+            Ok(col
+                .as_any()
+                .downcast_ref::<Float64Array>()
+                .map(|a| a.values().to_vec())
+                .unwrap_or_default())
+        };
+        let (time, x, y, r, vx, vy, vz) = (
+            f("time")?,
+            f("x")?,
+            f("y")?,
+            f("r")?,
+            f("vx")?,
+            f("vy")?,
+            f("vz")?,
+        );
+        let id: Vec<u64> = match column_as("crossings", b, "id", &DataType::UInt64)? {
+            Some(c) => c
+                .as_any()
+                .downcast_ref::<UInt64Array>()
+                .map(|a| a.values().to_vec())
+                .unwrap_or_default(),
+            None => vec![0; b.num_rows()],
+        };
+        let direction: Vec<i64> = match column_as("crossings", b, "direction", &DataType::Int64)? {
+            Some(c) => c
+                .as_any()
+                .downcast_ref::<Int64Array>()
+                .map(|a| a.values().to_vec())
+                .unwrap_or_default(),
+            None => vec![1; b.num_rows()],
+        };
+        for i in 0..b.num_rows() {
+            let d = direction[i];
+            if d != 1 && d != -1 {
+                return Err(invalid(format!(
+                    "crossings: column `direction` value {d} (row {}): allowed +1 (down) or -1 (up)",
+                    out.len()
+                )));
+            }
+            out.push(Crossing {
+                time: time[i],
+                id: id[i],
+                x: x[i],
+                y: y[i],
+                r: r[i],
+                vx: vx[i],
+                vy: vy[i],
+                vz: vz[i],
+                direction: d as i8,
+            });
+        }
+    }
+    Ok(out)
+}
+
+/// Reads a `packing` table ([`packing_schema`]) back as (snapshot, time, bin, φ) rows.
+pub fn packing_from_batches(
+    batches: &[RecordBatch],
+) -> Result<Vec<(u32, f64, u32, f64)>, ArrowError> {
+    let mut out = Vec::new();
+    for b in batches {
+        let u = |name: &str| -> Result<Vec<u32>, ArrowError> {
+            let col = required(
+                "packing",
+                name,
+                column_as("packing", b, name, &DataType::UInt32)?,
+            )?;
+            Ok(col
+                .as_any()
+                .downcast_ref::<UInt32Array>()
+                .map(|a| a.values().to_vec())
+                .unwrap_or_default())
+        };
+        let f = |name: &str| -> Result<Vec<f64>, ArrowError> {
+            let col = required(
+                "packing",
+                name,
+                column_as("packing", b, name, &DataType::Float64)?,
+            )?;
+            Ok(col
+                .as_any()
+                .downcast_ref::<Float64Array>()
+                .map(|a| a.values().to_vec())
+                .unwrap_or_default())
+        };
+        let (snapshot, time, bin, phi) = (u("snapshot")?, f("time")?, u("bin")?, f("phi")?);
+        for i in 0..b.num_rows() {
+            out.push((snapshot[i], time[i], bin[i], phi[i]));
+        }
+    }
+    Ok(out)
+}
+
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;

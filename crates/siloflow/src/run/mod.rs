@@ -26,6 +26,7 @@ pub mod reinsert;
 mod stop;
 mod summary;
 pub mod timing;
+pub mod window;
 
 /// Pieces of a fill stage's stiffness ramp (see `Driver::ramp`).
 const RAMP_PIECES: u32 = 16;

@@ -6,13 +6,13 @@
 //! through again counts once. `run.json` also gives the downward-only W (what counting the
 //! downward crossings alone would give) and the number of upward crossings beside it.
 
+use super::window::{window_stats, PhiSnapshot, WindowInput, WindowScene};
 use super::{
-    arrow_err, nan_as_json as nan_to_null, times_and_directions, CrossingRec, DriverState,
-    RunError, SnapshotRec,
+    arrow_err, nan_as_json as nan_to_null, times_and_directions, DriverState, RunError, SnapshotRec,
 };
 use crate::files;
 use crate::scene::Scene;
-use crate::tables::{self, PackingSnapshot, Profiles};
+use crate::tables::{self, PackingSnapshot};
 use dem_core::Simulation;
 use dem_sampling as ds;
 use serde_json::json;
@@ -126,6 +126,16 @@ fn phi_of(
     Ok(ds::phi_profile(grid, &frac, 0.0, 0.0, bins)?)
 }
 
+/// A recorded snapshot as the window statistics read it.
+fn phi_snapshot(s: &SnapshotRec) -> PhiSnapshot<'_> {
+    PhiSnapshot {
+        time: s.time,
+        phi: &s.phi,
+        phi_paper: &s.phi_paper,
+        phi_centred: &s.phi_centred,
+    }
+}
+
 /// What [`finish`] summarises.
 pub struct Finished<'a> {
     /// The driver's state.
@@ -152,41 +162,23 @@ pub fn finish(scene: &Scene, f: &Finished<'_>, out: &Path) -> Result<serde_json:
     } else {
         now
     };
-    let in_window: Vec<CrossingRec> = st
-        .crossings
-        .iter()
-        .filter(|c| c.0 >= t_sample && c.0 < t_end)
-        .copied()
-        .collect();
-    let window: Vec<ds::Crossing> = in_window.iter().map(Into::into).collect();
-    let (times, direction) = times_and_directions(&in_window);
-    let net = ds::Masses::Directed {
-        mass,
-        direction: &direction,
-    };
-    let upward = window.iter().filter(|c| c.direction == ds::UP).count();
     let (all_times, all_directions) = times_and_directions(&st.crossings);
-    // Net flow rate over the window, with a blocking-analysis standard error; and the rate the
-    // downward crossings alone would give.
-    let (mut w, mut w_se, mut block_len) = (f64::NAN, f64::NAN, f64::NAN);
-    let mut w_down = f64::NAN;
-    if opened && t_sample.is_finite() && t_end > t_sample {
-        let simple = ds::flow_rate(&times, net, t_sample, t_end)?;
-        w = simple.w;
-        let down: Vec<f64> = in_window
-            .iter()
-            .filter(|c| c.is_down())
-            .map(|c| c.0)
-            .collect();
-        w_down = ds::flow_rate(&down, ds::Masses::Uniform(mass), t_sample, t_end)?.w;
-        if times.len() >= 64 {
-            if let Ok(b) = ds::blocking_analysis(&times, net, t_sample, t_end, 64, 4) {
-                w = b.w;
-                w_se = b.se;
-                block_len = b.block_len;
-            }
-        }
-    }
+    // The window statistics: the same function that evaluates any window of the run's tables.
+    let snapshots: Vec<PhiSnapshot<'_>> = st.snapshots.iter().map(phi_snapshot).collect();
+    let fine: Vec<PhiSnapshot<'_>> = st.fine.iter().map(phi_snapshot).collect();
+    let ws = window_stats(
+        &WindowScene::of(scene),
+        &WindowInput {
+            crossings: &crossings,
+            snapshots: &snapshots,
+            fine: &fine,
+        },
+        t_sample,
+        t_end,
+        opened,
+    )?;
+    let (w, w_se, v0, phi0) = (ws.w, ws.w_se, ws.v0, ws.phi0);
+    let profiles = &ws.profiles;
     // Flow series over the whole discharge, and the steady-state check.
     let mut flow = Vec::new();
     let mut steady = serde_json::Value::Null;
@@ -215,135 +207,6 @@ pub fn finish(scene: &Scene, f: &Finished<'_>, out: &Path) -> Result<serde_json:
             }
         }
     }
-    // Profiles.
-    let mut profiles = Profiles::default();
-    let mut v0 = (f64::NAN, f64::NAN);
-    let mut phi0 = (f64::NAN, f64::NAN);
-    let mut w_prof = (f64::NAN, f64::NAN);
-    let mut w_prof_paper = (f64::NAN, f64::NAN);
-    let mut w_prof_centred = (f64::NAN, f64::NAN);
-    let mut decomposition = serde_json::Value::Null;
-    let mut profile_se = json!({"method": "independent samples"});
-    if let Some(bins) = &sampler_bins(scene)? {
-        let nb = bins.nbins();
-        let mut vp = ds::velocity_profile(&window, bins)?;
-        // Batch means as long as W's blocking length (docs/physics.md, statistics).
-        let batching = ProfileBatches::new(t_sample, t_end, block_len);
-        let batched = batching.and_then(|b| {
-            ds::BatchedVelocity::new(&window, bins, (t_sample, t_end), b.batches).ok()
-        });
-        if let Some(bv) = &batched {
-            vp.se = bv.se_per_bin();
-        }
-        // v(0): the innermost bins holding at least 50 net crossings (at most a quarter of R, where
-        // √(1 − (r/R)²) stays within 1.6 % of 1).
-        let kmax = (nb / 4).max(1);
-        let mut k = 1;
-        while k < kmax && vp.count[..k].iter().sum::<i64>() < 50 {
-            k += 1;
-        }
-        if let Ok(c) = vp.central(k) {
-            v0 = (c.mean, batched.as_ref().map_or(c.se, |bv| bv.se(0..k)));
-        }
-        let mut acc = ds::ProfileAccumulator::new(nb)?;
-        let in_window: Vec<&SnapshotRec> = st
-            .snapshots
-            .iter()
-            .filter(|s| s.time >= t_sample - 1e-9 && s.time <= t_end + 1e-9)
-            .collect();
-        let mut acc_paper = ds::ProfileAccumulator::new(nb)?;
-        let mut acc_centred = ds::ProfileAccumulator::new(nb)?;
-        for s in &in_window {
-            acc.add(&s.phi)?;
-            if s.phi_paper.len() == nb && s.phi_centred.len() == nb {
-                acc_paper.add(&s.phi_paper)?;
-                acc_centred.add(&s.phi_centred)?;
-            }
-        }
-        let (pm, mut pse, pc) = (acc.mean(), acc.standard_error(), acc.counts());
-        let mut paper = (acc_paper.mean(), acc_paper.standard_error());
-        let mut centred = (acc_centred.mean(), acc_centred.standard_error());
-        if let Some(b) = batching {
-            let batches = b.batches.min(in_window.len());
-            let series = |f: fn(&SnapshotRec) -> &Vec<f64>| -> Option<Vec<f64>> {
-                let v: Vec<&[f64]> = in_window
-                    .iter()
-                    .map(|s| f(s).as_slice())
-                    .filter(|v| v.len() == nb)
-                    .collect();
-                (v.len() == in_window.len())
-                    .then(|| ds::snapshot_batch_se(&v, batches).ok())
-                    .flatten()
-            };
-            if let Some(se) = series(|s| &s.phi) {
-                pse = se;
-            }
-            if let Some(se) = series(|s| &s.phi_paper) {
-                paper.1 = se;
-            }
-            if let Some(se) = series(|s| &s.phi_centred) {
-                centred.1 = se;
-            }
-            profile_se = json!({
-                "method": "batch means",
-                "batch_length_s": (t_end - t_sample) / b.batches as f64,
-                "v_batches": b.batches,
-                "phi_batches": batches,
-            });
-        }
-        phi0 = (pm[0], pse[0]);
-        let clean = |v: &[f64]| {
-            v.iter()
-                .map(|x| if x.is_finite() { *x } else { 0.0 })
-                .collect::<Vec<_>>()
-        };
-        let w_of = |phi: &[f64], se: &[f64]| -> (f64, f64) {
-            if window.is_empty() || in_window.is_empty() {
-                return (f64::NAN, f64::NAN);
-            }
-            ds::w_from_profiles(
-                bins.edges(),
-                &clean(phi),
-                &clean(se),
-                &clean(&vp.mean),
-                &clean(&vp.se),
-                scene.material.density,
-            )
-            .map_or((f64::NAN, f64::NAN), |f| (f.w, f.se))
-        };
-        w_prof = w_of(&pm, &pse);
-        w_prof_paper = w_of(&paper.0, &paper.1);
-        w_prof_centred = w_of(&centred.0, &centred.1);
-        decomposition = flux_decomposition_json(
-            scene,
-            &st.fine,
-            &window,
-            bins,
-            (t_sample, t_end),
-            mass,
-            block_len,
-        )?;
-        let phi_v_cov: Vec<f64> = match decomposition.get("covariance_per_bin") {
-            Some(serde_json::Value::Array(c)) if c.len() == nb => {
-                c.iter().map(|x| x.as_f64().unwrap_or(f64::NAN)).collect()
-            }
-            _ => vec![f64::NAN; nb],
-        };
-        profiles = Profiles {
-            edges: bins.edges().to_vec(),
-            v_mean: vp.mean.clone(),
-            v_se: vp.se.clone(),
-            v_count: vp.count.clone(),
-            phi_mean: pm,
-            phi_se: pse,
-            phi_snapshots: pc.iter().map(|&c| c as u64).collect(),
-            phi_paper_mean: paper.0,
-            phi_paper_se: paper.1,
-            phi_centred_mean: centred.0,
-            phi_centred_se: centred.1,
-            phi_v_cov,
-        };
-    }
     // Tables.
     files::write_parquet(
         &out.join("crossings.parquet"),
@@ -371,7 +234,7 @@ pub fn finish(scene: &Scene, f: &Finished<'_>, out: &Path) -> Result<serde_json:
     )?;
     files::write_parquet(
         &out.join("profiles.parquet"),
-        &tables::profiles_batch(&profiles).map_err(arrow_err)?,
+        &tables::profiles_batch(profiles).map_err(arrow_err)?,
     )?;
     let e = sim.energy();
     let d = scene.derived()?;
@@ -382,29 +245,15 @@ pub fn finish(scene: &Scene, f: &Finished<'_>, out: &Path) -> Result<serde_json:
         ids.dedup();
         ids.len()
     };
-    let results = json!({
-        "w_kg_s": nan_to_null(w),
-        "w_se_kg_s": nan_to_null(w_se),
-        "w_down_only_kg_s": nan_to_null(w_down),
-        "upward_crossings": upward,
-        "w_block_length_s": nan_to_null(block_len),
-        "w_from_profiles_kg_s": nan_to_null(w_prof.0),
-        "w_from_profiles_se_kg_s": nan_to_null(w_prof.1),
-        "w_from_profiles_paper_prism_kg_s": nan_to_null(w_prof_paper.0),
-        "w_from_profiles_paper_prism_se_kg_s": nan_to_null(w_prof_paper.1),
-        "w_from_profiles_centred_prism_kg_s": nan_to_null(w_prof_centred.0),
-        "w_from_profiles_centred_prism_se_kg_s": nan_to_null(w_prof_centred.1),
-        "flux_decomposition": decomposition,
-        "profile_se": profile_se,
-        "v0_m_s": nan_to_null(v0.0),
-        "v0_se_m_s": nan_to_null(v0.1),
-        "sqrt_2gR_m_s": (2.0 * g * scene.outlet.radius).sqrt(),
-        "phi0": nan_to_null(phi0.0),
-        "phi0_se": nan_to_null(phi0.1),
-        "packing_snapshots": st.snapshots.iter().filter(|s| s.time >= t_sample - 1e-9 && s.time <= t_end + 1e-9).count(),
-        "steady_state": steady,
-        "beverloo_w_kg_s": d.beverloo_w,
-    });
+    let mut results = ws.results_json();
+    if let serde_json::Value::Object(m) = &mut results {
+        m.insert(
+            "sqrt_2gR_m_s".into(),
+            json!((2.0 * g * scene.outlet.radius).sqrt()),
+        );
+        m.insert("steady_state".into(), steady);
+        m.insert("beverloo_w_kg_s".into(), json!(d.beverloo_w));
+    }
     let summary = json!({
         "siloflow_version": env!("CARGO_PKG_VERSION"),
         "complete": complete,
@@ -439,9 +288,9 @@ pub fn finish(scene: &Scene, f: &Finished<'_>, out: &Path) -> Result<serde_json:
         "opened_from": st.from.as_ref().map(|p| p.display().to_string()),
         "fill_wall_time_s": st.fill_wall_time,
         "fill_particle_steps": st.fill_particle_steps,
-        "crossings_in_window": window.len(),
-        "upward_crossings_in_window": upward,
-        "net_crossings_in_window": window.len() as i64 - 2 * upward as i64,
+        "crossings_in_window": ws.crossings,
+        "upward_crossings_in_window": ws.upward,
+        "net_crossings_in_window": ws.net_crossings(),
         "reinsertions": st.reinsertions,
         "particles_at_end": sim.particles().len(),
         "distinct_ids_at_end": distinct_ids,
@@ -471,98 +320,4 @@ pub fn finish(scene: &Scene, f: &Finished<'_>, out: &Path) -> Result<serde_json:
     });
     files::write_json(&out.join("run.json"), &summary)?;
     Ok(summary)
-}
-
-fn sampler_bins(scene: &Scene) -> Result<Option<ds::RadialBins>, RunError> {
-    Ok(if scene.outlet.radius > 0.0 {
-        Some(ds::RadialBins::equal_width(
-            scene.outlet.radius,
-            scene.sampling.radial_bins,
-        )?)
-    } else {
-        None
-    })
-}
-
-/// `run.json`'s `flux_decomposition` ([`ds::flux_decomposition`]) from the fine φ snapshots in
-/// the window: every term with its batch-means SE, in kg/s; null without an outlet or with
-/// fewer than 4 snapshots. The batches are as long as W's blocking length (at least 2, at most
-/// 16 of them, and at least 2 snapshots each); without a blocking length, 8.
-fn flux_decomposition_json(
-    scene: &Scene,
-    fine: &[SnapshotRec],
-    window: &[ds::Crossing],
-    bins: &ds::RadialBins,
-    (t0, t1): (f64, f64),
-    mass: f64,
-    block_len: f64,
-) -> Result<serde_json::Value, RunError> {
-    let nb = bins.nbins();
-    let snaps: Vec<ds::PrismPair<'_>> = fine
-        .iter()
-        .filter(|s| s.time >= t0 && s.time < t1)
-        .filter(|s| s.phi_paper.len() == nb && s.phi_centred.len() == nb)
-        .map(|s| ds::PrismPair {
-            time: s.time,
-            phi_paper: &s.phi_paper,
-            phi_centred: &s.phi_centred,
-        })
-        .collect();
-    if snaps.len() < 4 || t1 <= t0 || !t1.is_finite() || !t0.is_finite() {
-        return Ok(serde_json::Value::Null);
-    }
-    let by_blocking = if block_len.is_finite() && block_len > 0.0 {
-        ((t1 - t0) / block_len).floor() as usize
-    } else {
-        8
-    };
-    let batches = by_blocking.clamp(2, 16).min(snaps.len() / 2);
-    let d = ds::flux_decomposition(
-        window,
-        &snaps,
-        bins,
-        (t0, t1),
-        mass,
-        scene.material.density,
-        batches,
-    )?;
-    let term = |t: ds::Term| json!({"kg_s": nan_to_null(t.value), "se_kg_s": nan_to_null(t.se)});
-    Ok(json!({
-        "w_counted": term(d.w_counted),
-        "w_paper_estimate": term(d.w_paper),
-        "w_centred_estimate": term(d.w_centred),
-        "position": term(d.position),
-        "weighting": term(d.weighting),
-        "correlation": term(d.correlation),
-        "residual": term(d.residual),
-        // Public sign convention: v negative downwards, so cov(φ, v_z) = −cov(φ, u).
-        "covariance_per_bin": d.covariance.iter().map(|c| nan_to_null(-c)).collect::<Vec<_>>(),
-        "phi_plane_per_bin": d.phi_plane.iter().map(|&p| nan_to_null(p)).collect::<Vec<_>>(),
-        "intervals": d.intervals,
-        "batches": d.batches,
-        "interval_s": scene.sampling.correlation_interval,
-    }))
-}
-
-/// How the profiles' SEs are batched: B batches of the sampling window, as long as W's blocking
-/// length (the flow's correlation time), 2 ≤ B ≤ 32; without a blocking length (fewer than 64
-/// crossings), none, and the SEs treat the samples as independent.
-#[derive(Debug, Clone, Copy)]
-struct ProfileBatches {
-    batches: usize,
-}
-
-impl ProfileBatches {
-    fn new(t0: f64, t1: f64, block_len: f64) -> Option<Self> {
-        if !(t0.is_finite()
-            && t1.is_finite()
-            && t1 > t0
-            && block_len.is_finite()
-            && block_len > 0.0)
-        {
-            return None;
-        }
-        let batches = ((t1 - t0) / block_len).floor().clamp(2.0, 32.0) as usize;
-        Some(Self { batches })
-    }
 }
