@@ -20,7 +20,7 @@ import pytest
 
 from siloflow import analysis as A
 from siloflow.analysis.pipeline import _run_w
-from siloflow.converge.window import _directed_mean_se, blocking_analysis, window_results
+from siloflow.converge.window import blocking_analysis, window_results
 from synthetic_runs import R_P, make_run
 
 REL = 1e-12
@@ -87,15 +87,14 @@ def test_velocity_profile_counts_a_recrossing_once():
     assert c["count"].to_list() == [2, -1] and math.isnan(c["v"][1])
 
 
-def test_directed_mean_matches_the_engine_definition():
-    vz = np.array([-1.0, -1.5, 0.375, -0.375])
-    d = np.array([1, 1, -1, 1])
-    mean, se = _directed_mean_se(vz, d)
-    assert mean == pytest.approx(-1.25, rel=REL)
-    assert se == pytest.approx(math.sqrt(4 / 3 * (2 * 0.25**2 + 2 * 0.875**2)) / 2, rel=REL)
-    assert all(math.isnan(x) for x in _directed_mean_se(np.array([0.5]), np.array([-1])))
-    b = blocking_analysis(np.array([0.1, 0.2, 0.3, 0.6]), 2.0, 0.0, 1.0, 4, 4, np.array([1, -1, 1, 1]))
-    assert b.count == 2 and b.w == pytest.approx(4.0, rel=REL)
+def test_blocking_analysis_is_net():
+    # The engine's blocking analysis through the extension: down − up, only t0 <= t < t1.
+    b = blocking_analysis(np.array([0.1, 0.2, 0.3, 0.6, 1.0]), 2.0, 0.0, 1.0, 4, 4, np.array([1, -1, 1, 1, 1]))
+    assert b.count == 2 and b.w == pytest.approx(4.0, rel=REL) and b.n_blocks == 4
+    with pytest.raises(ValueError, match=r"direction\[1\] = 0"):
+        blocking_analysis(np.array([0.1, 0.2]), 2.0, 0.0, 1.0, 4, 4, np.array([1, 0]))
+    with pytest.raises(ValueError, match="base_blocks"):
+        blocking_analysis(np.array([0.1, 0.2]), 2.0, 0.0, 1.0, 6, 4)
 
 
 def test_window_results_and_profiles_are_net(tmp_path):
@@ -126,7 +125,7 @@ def test_window_results_and_profiles_are_net(tmp_path):
     loaded = A.load_run(run)
     w = _run_w(loaded)
     t0, t1 = window
-    inw = more.filter((pl.col("time") >= t0) & (pl.col("time") <= t1))
+    inw = more.filter((pl.col("time") >= t0) & (pl.col("time") < t1))
     net = int(inw["direction"].cast(pl.Int64).sum())
     assert w.value == pytest.approx(loaded.particle_mass * net / (t1 - t0), rel=REL)
     assert w.se == pytest.approx(loaded.particle_mass * math.sqrt(inw.height) / (t1 - t0), rel=REL)

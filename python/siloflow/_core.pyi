@@ -1,10 +1,21 @@
 """Type stubs of the compiled engine module ``siloflow._core``."""
 
-from typing import Optional, final
+from typing import Any, Optional, final
 
 import pyarrow as pa
 
-__all__ = ["Material", "Scene", "Silo", "Simulation", "__version__", "cli", "contact_time", "schemas"]
+__all__ = [
+    "Material",
+    "Scene",
+    "Silo",
+    "Simulation",
+    "__version__",
+    "blocking_analysis",
+    "cli",
+    "contact_time",
+    "schemas",
+    "window_results",
+]
 
 __version__: str
 
@@ -127,3 +138,19 @@ class Silo:
 def cli(argv: list[str]) -> int: ...
 def contact_time(kn: float, restitution: float, m_eff: float) -> tuple[float, Optional[float]]: ...
 def schemas() -> list[tuple[str, pa.Schema]]: ...
+def window_results(
+    run_json: str,
+    crossings: list[pa.RecordBatch],
+    packing: list[pa.RecordBatch],
+    t0: Optional[float] = None,
+    t1: Optional[float] = None,
+) -> dict[str, Any]: ...
+def blocking_analysis(
+    times: list[float],
+    mass: float,
+    t0: float,
+    t1: float,
+    base_blocks: int = 64,
+    min_blocks: int = 4,
+    direction: Optional[list[int]] = None,
+) -> dict[str, Any]: ...

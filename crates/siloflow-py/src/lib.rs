@@ -10,7 +10,8 @@
 //! * Long calls (`Simulation.step`, `Silo.run`, `cli`) poll for Ctrl-C: `step` returns between
 //!   chunks of steps, `run` stops at the next step with a checkpoint.
 
-use arrow::pyarrow::ToPyArrow;
+use arrow::pyarrow::{PyArrowType, ToPyArrow};
+use arrow::record_batch::RecordBatch;
 use dem_core::{Material, OverlapPolicy, ParticleInit, SceneConfig, Simulation, Vec3, Wall};
 use pyo3::exceptions::{PyKeyboardInterrupt, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
@@ -737,6 +738,101 @@ fn schemas<'py>(py: Python<'py>) -> PyResult<Vec<(&'static str, Bound<'py, PyAny
         .collect()
 }
 
+/// The window statistics of a finished run over [t0, t1) (default: the run's own sampling
+/// window), from its run.json text and its crossings and packing tables (record batches), computed
+/// by the same Rust function as the run's own `run.json` (`siloflow::run::window`). Returns a
+/// dict: `results` (run.json's `results` keys that depend on the window, NaN as None), the window
+/// (`t0_s`, `t1_s`), the crossing counts, `v0_bins`, the small-window blocking SE and the
+/// `profiles` columns.
+#[pyfunction]
+#[pyo3(signature = (run_json, crossings, packing, t0=None, t1=None))]
+fn window_results<'py>(
+    py: Python<'py>,
+    run_json: &str,
+    crossings: Vec<PyArrowType<RecordBatch>>,
+    packing: Vec<PyArrowType<RecordBatch>>,
+    t0: Option<f64>,
+    t1: Option<f64>,
+) -> PyResult<Bound<'py, PyAny>> {
+    let summary: serde_json::Value =
+        serde_json::from_str(run_json).map_err(|e| value_error(format!("run.json: {e}")))?;
+    let crossings: Vec<RecordBatch> = crossings.into_iter().map(|b| b.0).collect();
+    let packing: Vec<RecordBatch> = packing.into_iter().map(|b| b.0).collect();
+    let stats = py
+        .detach(|| siloflow::run::window::window_of_tables(&summary, &crossings, &packing, t0, t1))
+        .map_err(value_error)?;
+    let text = serde_json::to_string(&stats.to_json()).map_err(value_error)?;
+    py.import("json")?.call_method1("loads", (text,))
+}
+
+/// Flyvbjerg–Petersen blocking analysis of the net W = m Σ d / (t1 − t0) over [t0, t1)
+/// (dem-sampling's `blocking_analysis` with `Masses::Directed`): `base_blocks` equal blocks
+/// merged pairwise down to `min_blocks` (powers of two, 4 ≤ min_blocks ≤ base_blocks). Returns a
+/// dict: w (kg/s), se (kg/s), block_len (s), n_blocks, plateau, count (net crossings in the
+/// window).
+#[pyfunction]
+#[pyo3(signature = (times, mass, t0, t1, base_blocks=64, min_blocks=4, direction=None))]
+#[allow(clippy::too_many_arguments)]
+fn blocking_analysis<'py>(
+    py: Python<'py>,
+    times: Vec<f64>,
+    mass: f64,
+    t0: f64,
+    t1: f64,
+    base_blocks: usize,
+    min_blocks: usize,
+    direction: Option<Vec<i64>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let direction: Vec<i8> = match direction {
+        None => vec![1; times.len()],
+        Some(d) => {
+            if d.len() != times.len() {
+                return Err(value_error(format!(
+                    "direction has {} entries, times {}: allowed the same",
+                    d.len(),
+                    times.len()
+                )));
+            }
+            d.iter()
+                .enumerate()
+                .map(|(i, &x)| match x {
+                    1 => Ok(1i8),
+                    -1 => Ok(-1i8),
+                    _ => Err(value_error(format!(
+                        "direction[{i}] = {x}: allowed +1 (down) or -1 (up)"
+                    ))),
+                })
+                .collect::<PyResult<_>>()?
+        }
+    };
+    let b = dem_sampling::blocking_analysis(
+        &times,
+        dem_sampling::Masses::Directed {
+            mass,
+            direction: &direction,
+        },
+        t0,
+        t1,
+        base_blocks,
+        min_blocks,
+    )
+    .map_err(value_error)?;
+    let count: i64 = times
+        .iter()
+        .zip(&direction)
+        .filter(|(&t, _)| t >= t0 && t < t1)
+        .map(|(_, &d)| d as i64)
+        .sum();
+    let out = PyDict::new(py);
+    out.set_item("w", b.w)?;
+    out.set_item("se", b.se)?;
+    out.set_item("block_len", b.block_len)?;
+    out.set_item("n_blocks", b.n_blocks)?;
+    out.set_item("plateau", b.plateau)?;
+    out.set_item("count", count)?;
+    Ok(out)
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
@@ -747,5 +843,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(contact_time, m)?)?;
     m.add_function(wrap_pyfunction!(schemas, m)?)?;
     m.add_function(wrap_pyfunction!(cli, m)?)?;
+    m.add_function(wrap_pyfunction!(window_results, m)?)?;
+    m.add_function(wrap_pyfunction!(blocking_analysis, m)?)?;
     Ok(())
 }

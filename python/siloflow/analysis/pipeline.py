@@ -41,7 +41,7 @@ FIT_NAMES = {
 
 def _run_w(run: Run) -> Estimate:
     """W ± SE from run.json, else the net m N / T ± m √n / T from the crossings in the window
-    (N = down − up, n = down + up: the variance of a difference of two independent Poisson
+    [t0, t1) (N = down − up, n = down + up: the variance of a difference of two independent Poisson
     counts is the sum of their means)."""
     w, se = run.result("w_kg_s"), run.result("w_se_kg_s")
     if math.isfinite(w) and math.isfinite(se):
@@ -49,7 +49,7 @@ def _run_w(run: Run) -> Estimate:
     if not run.has("crossings"):
         raise ValueError(f"{run.out}: no results.w_kg_s in run.json and no crossings.parquet")
     t0, t1 = run.window
-    c = run.frame("crossings").filter((pl.col("time") >= t0) & (pl.col("time") <= t1))
+    c = run.frame("crossings").filter((pl.col("time") >= t0) & (pl.col("time") < t1))
     if "direction" not in c.columns:
         c = c.filter(pl.col("vz") < 0)
     d = crossing_directions(c)

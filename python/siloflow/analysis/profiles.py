@@ -50,7 +50,7 @@ def velocity_profile(
 ) -> pl.DataFrame:
     """Azimuthally averaged vertical velocity v(r) at the outlet plane (paper Fig. 2a).
 
-    For the crossings with ``window[0] <= time <= window[1]``, binned by r = √(x² + y²) into
+    For the crossings with ``window[0] <= time < window[1]`` (the engine's window [t0, t1)), binned by r = √(x² + y²) into
     ``bins`` (bin k = [r_k, r_{k+1}), the last bin also holds r = R; crossings with r > R are
     dropped), each weighted by its direction d = ±1 (:func:`crossing_directions`; a table without
     the column keeps its rows with v_z < 0, all +1), with u = −v_z:
@@ -72,7 +72,7 @@ def velocity_profile(
     edges = bin_edges(R, bins)
     if window is not None:
         t0, t1 = window
-        df = df.filter((pl.col("time") >= t0) & (pl.col("time") <= t1))
+        df = df.filter((pl.col("time") >= t0) & (pl.col("time") < t1))
     if "direction" not in df.columns:
         df = df.filter(pl.col("vz") < 0)
     d = crossing_directions(df).astype(float)

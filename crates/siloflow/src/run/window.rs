@@ -17,6 +17,7 @@ use super::{nan_as_json as nan_to_null, RunError};
 use crate::files;
 use crate::scene::Scene;
 use crate::tables::{self, Profiles};
+use arrow::record_batch::RecordBatch;
 use dem_sampling as ds;
 use serde_json::json;
 use std::path::Path;
@@ -588,36 +589,48 @@ struct PackingRows {
 }
 
 /// The window statistics of the finished run in `dir` over [t0, t1) (default: the run's own
-/// `sampling_window_s` from `run.json`), from its `run.json` (the scene), `crossings.parquet`
-/// and `packing.parquet` (the scene's prism only: the paper's and the centred prism's φ and the
-/// fine snapshots are not in the tables, so their results are NaN and the decomposition null).
-/// On the run's own window the results equal `run.json`'s `results`, bit for bit.
+/// `sampling_window_s` from `run.json`): [`window_of_tables`] of its `run.json`,
+/// `crossings.parquet` and `packing.parquet`.
 pub fn window_of_run(
     dir: &Path,
     t0: Option<f64>,
     t1: Option<f64>,
 ) -> Result<WindowStats, RunError> {
-    let text = std::fs::read_to_string(dir.join("run.json"))
-        .map_err(|e| RunError::Input(format!("reading {}: {e}", dir.join("run.json").display())))?;
-    let summary: serde_json::Value = serde_json::from_str(&text).map_err(|e| {
-        RunError::Input(format!("{}: not JSON: {e}", dir.join("run.json").display()))
-    })?;
+    let path = dir.join("run.json");
+    let text = std::fs::read_to_string(&path)
+        .map_err(|e| RunError::Input(format!("reading {}: {e}", path.display())))?;
+    let summary: serde_json::Value = serde_json::from_str(&text)
+        .map_err(|e| RunError::Input(format!("{}: not JSON: {e}", path.display())))?;
+    let crossings = files::read_parquet(&dir.join("crossings.parquet"))?;
+    let packing = files::read_parquet(&dir.join("packing.parquet"))?;
+    window_of_tables(&summary, &crossings, &packing, t0, t1)
+}
+
+/// The window statistics of a finished run over [t0, t1) (default: the run's own
+/// `sampling_window_s`), from its `run.json` (`summary`: the scene and the window) and its
+/// `crossings` and `packing` tables. Those carry the scene's prism only: the paper's and the
+/// centred prism's φ and the fine snapshots are not in the tables, so their W from the profiles
+/// is NaN and the decomposition is none. On the run's own window every other result equals
+/// `run.json`'s, bit for bit.
+pub fn window_of_tables(
+    summary: &serde_json::Value,
+    crossings: &[RecordBatch],
+    packing: &[RecordBatch],
+    t0: Option<f64>,
+    t1: Option<f64>,
+) -> Result<WindowStats, RunError> {
     let scene = WindowScene::from_json(&summary["scene"])?;
     let own = &summary["sampling_window_s"];
     let bound = |given: Option<f64>, k: usize| given.unwrap_or(own[k].as_f64().unwrap_or(f64::NAN));
     let (t0, t1) = (bound(t0, 0), bound(t1, 1));
     if !(t0.is_finite() && t1.is_finite() && t1 > t0) {
         return Err(RunError::Input(format!(
-            "window [{t0}, {t1}) of {}: allowed finite t0 < t1 (a run without a sampling window needs both given)",
-            dir.display()
+            "window [{t0}, {t1}): allowed finite t0 < t1 (a run without a sampling window needs both given)"
         )));
     }
     let crossings =
-        tables::crossings_from_batches(&files::read_parquet(&dir.join("crossings.parquet"))?)
-            .map_err(|e| {
-                RunError::Input(format!("{}: {e}", dir.join("crossings.parquet").display()))
-            })?;
-    let packing = packing_rows(&dir.join("packing.parquet"), scene.radial_bins)?;
+        tables::crossings_from_batches(crossings).map_err(|e| RunError::Input(e.to_string()))?;
+    let packing = packing_rows(packing, scene.radial_bins)?;
     let snapshots: Vec<PhiSnapshot<'_>> = packing
         .snapshots
         .iter()
@@ -628,7 +641,7 @@ pub fn window_of_run(
             phi_centred: &[],
         })
         .collect();
-    window_stats(
+    let mut stats = window_stats(
         &scene,
         &WindowInput {
             crossings: &crossings,
@@ -638,20 +651,22 @@ pub fn window_of_run(
         t0,
         t1,
         true,
-    )
+    )?;
+    // Not in the tables (window_stats would integrate an empty φ as zero).
+    stats.w_prof_paper = (f64::NAN, f64::NAN);
+    stats.w_prof_centred = (f64::NAN, f64::NAN);
+    Ok(stats)
 }
 
-/// The snapshots of the `packing` table at `path`, `nb` bins each.
-fn packing_rows(path: &Path, nb: usize) -> Result<PackingRows, RunError> {
-    let rows = tables::packing_from_batches(&files::read_parquet(path)?)
-        .map_err(|e| RunError::Input(format!("{}: {e}", path.display())))?;
+/// The snapshots of a `packing` table, `nb` bins each.
+fn packing_rows(batches: &[RecordBatch], nb: usize) -> Result<PackingRows, RunError> {
+    let rows = tables::packing_from_batches(batches).map_err(|e| RunError::Input(e.to_string()))?;
     let mut by_index: std::collections::BTreeMap<u32, (f64, Vec<(u32, f64)>)> =
         std::collections::BTreeMap::new();
     for (snapshot, time, bin, phi) in rows {
         if bin as usize >= nb {
             return Err(RunError::Input(format!(
-                "{}: column `bin` value {bin} (snapshot {snapshot}): allowed 0 to {} (scene.sampling.radial_bins = {nb})",
-                path.display(),
+                "packing: column `bin` value {bin} (snapshot {snapshot}): allowed 0 to {} (scene.sampling.radial_bins = {nb})",
                 nb - 1
             )));
         }
