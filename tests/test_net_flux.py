@@ -129,3 +129,24 @@ def test_window_results_and_profiles_are_net(tmp_path):
     net = int(inw["direction"].cast(pl.Int64).sum())
     assert w.value == pytest.approx(loaded.particle_mass * net / (t1 - t0), rel=REL)
     assert w.se == pytest.approx(loaded.particle_mass * math.sqrt(inw.height) / (t1 - t0), rel=REL)
+
+
+def test_analysis_profiles_are_the_engines(micro_run):
+    # One statistics code: the analysis module's v(r) over the run's window [t0, t1) is the
+    # engine's (profiles.parquet's v_mean and net counts, sign flipped: the analysis fits the
+    # downward speed), and converge's window statistics are run.json's, bit for bit.
+    out = micro_run.out
+    summary = json.loads((out / "run.json").read_text())
+    R = summary["scene"]["outlet"]["radius"]
+    nb = summary["scene"]["sampling"]["radial_bins"]
+    window = tuple(summary["sampling_window_s"])
+    prof = pl.read_parquet(out / "profiles.parquet")
+    mine = A.velocity_profile(pl.read_parquet(out / "crossings.parquet"), R, bins=nb, window=window)
+    assert mine["count"].to_list() == prof["v_count"].to_list()
+    np.testing.assert_allclose(mine["v"].to_numpy(), -prof["v_mean"].to_numpy(), rtol=1e-15, atol=0)
+    wr = window_results(out)
+    res = summary["results"]
+    for got, key in ((wr.w, "w_kg_s"), (wr.w_se, "w_se_kg_s"), (wr.v0, "v0_m_s"), (wr.phi0, "phi0"),
+                     (wr.w_prof, "w_from_profiles_kg_s"), (wr.phi0_se, "phi0_se")):
+        want = math.nan if res[key] is None else res[key]
+        assert got == want or (math.isnan(got) and math.isnan(want)), key

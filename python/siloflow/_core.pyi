@@ -14,6 +14,7 @@ __all__ = [
     "cli",
     "contact_time",
     "schemas",
+    "velocity_profile",
     "window_results",
 ]
 
@@ -154,3 +155,4 @@ def blocking_analysis(
     min_blocks: int = 4,
     direction: Optional[list[int]] = None,
 ) -> dict[str, Any]: ...
+def velocity_profile(r: list[float], vz: list[float], direction: list[int], edges: list[float]) -> dict[str, Any]: ...

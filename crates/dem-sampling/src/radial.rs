@@ -2,7 +2,7 @@
 //! Figs. 2 and 3: v(r) and φ(r), "taken into account the cylindrical symmetry").
 //!
 //! Bins cover r ∈ [0, R] with edges r_0 = 0 < r_1 < … < r_n = R, either of equal width
-//! (r_k = R k/n) or of equal area (r_k = R √(k/n)). Bin k is [r_k, r_{k+1}); the last bin also
+//! (r_k = R k/n) or of equal area (r_k = R √(k/n)), or given edges r_0 ≥ 0 ([`RadialBins::from_edges`]). Bin k is [r_k, r_{k+1}); the last bin also
 //! holds r = R.
 //!
 //! - φ(r) from prism columns: φ_k = (1/N_k) Σ_{columns with centre in bin k} φ_col, the plain mean
@@ -52,6 +52,8 @@ pub enum BinSpacing {
     EqualWidth,
     /// r_k = R √(k/n): every bin has the same area π R²/n.
     EqualArea,
+    /// Given edges r_0 ≥ 0 < r_1 < … < r_n = R ([`RadialBins::from_edges`]).
+    Explicit,
 }
 
 /// Radial bins over [0, R].
@@ -75,11 +77,18 @@ impl RadialBins {
                 allowed: "1 ..= 16777216".into(),
             });
         }
+        if spacing == BinSpacing::Explicit {
+            return Err(SamplingError::OutOfRange {
+                field: "spacing",
+                value: f64::NAN,
+                allowed: "EqualWidth or EqualArea (explicit edges: RadialBins::from_edges)".into(),
+            });
+        }
         let n = nbins as f64;
         let mut edges: Vec<f64> = (0..=nbins)
             .map(|k| match spacing {
-                BinSpacing::EqualWidth => radius * (k as f64 / n),
                 BinSpacing::EqualArea => radius * (k as f64 / n).sqrt(),
+                _ => radius * (k as f64 / n),
             })
             .collect();
         edges[nbins] = radius;
@@ -87,6 +96,35 @@ impl RadialBins {
             radius,
             edges,
             spacing,
+        })
+    }
+    /// Bins with the given edges r_0 < r_1 < … < r_n (m): at least two, finite, r_0 ≥ 0,
+    /// strictly increasing; R = r_n. Radii below r_0 are outside, like those above R.
+    pub fn from_edges(edges: &[f64]) -> Result<Self> {
+        if edges.len() < 2 || edges.len() > (1 << 24) + 1 {
+            return Err(SamplingError::CountOutOfRange {
+                field: "edges",
+                value: edges.len(),
+                allowed: "2 ..= 16777217 edges".into(),
+            });
+        }
+        let bad = (0..edges.len()).find(|&i| {
+            let e = edges[i];
+            !(e.is_finite() && if i == 0 { e >= 0.0 } else { e > edges[i - 1] })
+        });
+        if let Some(i) = bad {
+            return Err(SamplingError::ElementOutOfRange {
+                field: "edges",
+                index: i,
+                component: None,
+                value: edges[i],
+                allowed: "finite, the first >= 0, each > the one before (m)".into(),
+            });
+        }
+        Ok(Self {
+            radius: edges[edges.len() - 1],
+            edges: edges.to_vec(),
+            spacing: BinSpacing::Explicit,
         })
     }
     /// Equal-width bins.
@@ -128,7 +166,7 @@ impl RadialBins {
     /// `None` for r < 0, r > R or NaN.
     #[inline]
     pub fn bin_of(&self, r: f64) -> Option<usize> {
-        if !(r >= 0.0 && r <= self.radius) {
+        if !(r >= self.edges[0] && r <= self.radius) {
             return None;
         }
         let n = self.nbins();
@@ -136,6 +174,7 @@ impl RadialBins {
         let guess = match self.spacing {
             BinSpacing::EqualWidth => u * n as f64,
             BinSpacing::EqualArea => u * u * n as f64,
+            BinSpacing::Explicit => (self.edges.partition_point(|&e| e <= r) - 1) as f64,
         };
         let mut k = (guess.floor() as usize).min(n - 1);
         // Make the closed-form guess agree exactly with the stored edges.
@@ -253,6 +292,8 @@ pub struct VelocityProfile {
     pub crossings: Vec<usize>,
     /// Crossings with r > R (of either direction), not binned.
     pub outside: usize,
+    /// Direction-weighted mean radius per bin, Σ d r / N (m; NaN unless N > 0).
+    pub r_mean: Vec<f64>,
     /// Per-bin sums, kept for [`VelocityProfile::central`], and their shift (m/s).
     stats: Vec<DirectedSums>,
     shift: f64,
@@ -333,6 +374,7 @@ pub fn velocity_profile(crossings: &[Crossing], bins: &RadialBins) -> Result<Vel
     let n = bins.nbins();
     let mut stats = vec![DirectedSums::default(); n];
     let mut outside = 0;
+    let mut dr = vec![0.0; n];
     // The shift: the first crossing's speed as a downward velocity, u = d v_z.
     let shift = crossings.first().map_or(0.0, |c| c.direction as f64 * c.vz);
     for (i, c) in crossings.iter().enumerate() {
@@ -357,11 +399,25 @@ pub fn velocity_profile(crossings: &[Crossing], bins: &RadialBins) -> Result<Vel
             });
         }
         match bins.bin_of(c.r) {
-            Some(k) => stats[k].push(c.vz, c.direction, shift),
+            Some(k) => {
+                stats[k].push(c.vz, c.direction, shift);
+                dr[k] += c.direction as f64 * c.r;
+            }
             None => outside += 1,
         }
     }
     Ok(VelocityProfile {
+        r_mean: stats
+            .iter()
+            .zip(&dr)
+            .map(|(s, &dr)| {
+                if s.net > 0 {
+                    dr / s.net as f64
+                } else {
+                    f64::NAN
+                }
+            })
+            .collect(),
         edges: bins.edges().to_vec(),
         mean: stats.iter().map(|s| s.mean(shift)).collect(),
         se: stats.iter().map(DirectedSums::se).collect(),
@@ -751,5 +807,64 @@ mod tests {
         assert!(acc.add(&[0.1]).is_err());
         assert!(acc.add(&[f64::INFINITY, 0.0]).is_err());
         assert!(ProfileAccumulator::new(0).is_err());
+    }
+
+    #[test]
+    fn explicit_edges_bin_and_refuse() {
+        let b = RadialBins::from_edges(&[0.01, 0.02, 0.05]).unwrap();
+        assert_eq!(b.nbins(), 2);
+        assert_eq!(b.radius(), 0.05);
+        assert_eq!(b.bin_of(0.005), None);
+        assert_eq!(b.bin_of(0.01), Some(0));
+        assert_eq!(b.bin_of(0.02), Some(1));
+        assert_eq!(b.bin_of(0.05), Some(1));
+        assert_eq!(b.bin_of(0.0500001), None);
+        for (edges, index) in [
+            (vec![0.0, 0.02, 0.02], 2),
+            (vec![-0.1, 0.1], 0),
+            (vec![0.0, f64::NAN], 1),
+        ] {
+            match RadialBins::from_edges(&edges) {
+                Err(SamplingError::ElementOutOfRange {
+                    field: "edges",
+                    index: i,
+                    ..
+                }) => {
+                    assert_eq!(i, index, "{edges:?}")
+                }
+                other => panic!("{edges:?}: {other:?}"),
+            }
+        }
+        assert!(RadialBins::from_edges(&[0.1]).is_err());
+        assert!(RadialBins::new(1.0, 2, BinSpacing::Explicit).is_err());
+    }
+
+    #[test]
+    fn r_mean_is_direction_weighted() {
+        let bins = RadialBins::equal_width(0.1, 2).unwrap();
+        let c = |r: f64, vz: f64, direction: i8| Crossing {
+            time: 0.0,
+            id: 0,
+            x: r,
+            y: 0.0,
+            r,
+            vx: 0.0,
+            vy: 0.0,
+            vz,
+            direction,
+        };
+        // Down at 0.01 and 0.03, up and down again at 0.02: r_mean = (0.01 + 0.03 − 0.02 + 0.02)/2.
+        let v = velocity_profile(
+            &[
+                c(0.01, -1.0, 1),
+                c(0.03, -1.0, 1),
+                c(0.02, 0.5, -1),
+                c(0.02, -0.5, 1),
+            ],
+            &bins,
+        )
+        .unwrap();
+        assert!((v.r_mean[0] - 0.02).abs() < 1e-15, "{:?}", v.r_mean);
+        assert!(v.r_mean[1].is_nan());
     }
 }

@@ -833,6 +833,66 @@ fn blocking_analysis<'py>(
     Ok(out)
 }
 
+/// v(r) of crossings (dem-sampling's `velocity_profile`): per bin of `edges` (m; bin k is
+/// [r_k, r_{k+1}), the last also holds r = R, others are dropped), with d = ±1 the direction,
+/// v_k = Σ v_z / N_k (negative downwards), N_k = Σ d, and the ratio-estimator SE
+/// √(n_k/(n_k − 1) Σ (v_z − v_k d)²) / N_k. Returns a dict of lists: mean (m/s, NaN as None),
+/// se, count (net), crossings (either direction), r_mean (Σ d r / N_k, m).
+#[pyfunction]
+fn velocity_profile<'py>(
+    py: Python<'py>,
+    r: Vec<f64>,
+    vz: Vec<f64>,
+    direction: Vec<i64>,
+    edges: Vec<f64>,
+) -> PyResult<Bound<'py, PyDict>> {
+    for (name, len) in [("vz", vz.len()), ("direction", direction.len())] {
+        if len != r.len() {
+            return Err(value_error(format!(
+                "{name} has {len} entries, r {}: allowed the same",
+                r.len()
+            )));
+        }
+    }
+    let bins = dem_sampling::RadialBins::from_edges(&edges).map_err(value_error)?;
+    let crossings = r
+        .iter()
+        .zip(&vz)
+        .zip(&direction)
+        .enumerate()
+        .map(|(i, ((&r, &vz), &d))| {
+            let direction = match d {
+                1 => 1i8,
+                -1 => -1i8,
+                _ => {
+                    return Err(value_error(format!(
+                        "direction[{i}] = {d}: allowed +1 (down) or -1 (up)"
+                    )))
+                }
+            };
+            Ok(dem_sampling::Crossing {
+                time: 0.0,
+                id: 0,
+                x: r,
+                y: 0.0,
+                r,
+                vx: 0.0,
+                vy: 0.0,
+                vz,
+                direction,
+            })
+        })
+        .collect::<PyResult<Vec<_>>>()?;
+    let p = dem_sampling::velocity_profile(&crossings, &bins).map_err(value_error)?;
+    let out = PyDict::new(py);
+    out.set_item("mean", p.mean)?;
+    out.set_item("se", p.se)?;
+    out.set_item("count", p.count)?;
+    out.set_item("crossings", p.crossings)?;
+    out.set_item("r_mean", p.r_mean)?;
+    Ok(out)
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
@@ -845,5 +905,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(cli, m)?)?;
     m.add_function(wrap_pyfunction!(window_results, m)?)?;
     m.add_function(wrap_pyfunction!(blocking_analysis, m)?)?;
+    m.add_function(wrap_pyfunction!(velocity_profile, m)?)?;
     Ok(())
 }

@@ -10,6 +10,7 @@ from collections.abc import Sequence
 import numpy as np
 import polars as pl
 
+from siloflow import _core
 from siloflow._typing import Array
 from siloflow.analysis.frames import Table, _frame, _require, crossing_directions
 
@@ -50,8 +51,8 @@ def velocity_profile(
 ) -> pl.DataFrame:
     """Azimuthally averaged vertical velocity v(r) at the outlet plane (paper Fig. 2a).
 
-    For the crossings with ``window[0] <= time < window[1]`` (the engine's window [t0, t1)), binned by r = √(x² + y²) into
-    ``bins`` (bin k = [r_k, r_{k+1}), the last bin also holds r = R; crossings with r > R are
+    For the crossings with ``window[0] <= time < window[1]`` (the engine's window [t0, t1)),
+    binned by r = √(x² + y²) into ``bins`` (bin k = [r_k, r_{k+1}), the last bin also holds r = R; crossings with r > R are
     dropped), each weighted by its direction d = ±1 (:func:`crossing_directions`; a table without
     the column keeps its rows with v_z < 0, all +1), with u = −v_z:
 
@@ -61,7 +62,9 @@ def velocity_profile(
     This is the direction-weighted mean of the downward speed |v_z| (d·|v_z| = u): an upward
     crossing cancels the downward one that brought the sphere below the plane. With every
     crossing downward it is the plain mean per crossing (weighted by the number flux through the
-    bin) with v_se = s/√n, and the same arithmetic as the engine's ``profiles.parquet``.
+    bin) with v_se = s/√n. The numbers are the engine's (dem-sampling's ``velocity_profile``,
+    through ``siloflow._core``), with the sign flipped; the engine's ``profiles.parquet`` adds
+    batch-means SEs over time.
 
     Columns: bin, r_lo, r_hi, r_mid, r_mean (direction-weighted mean r of the crossings in the
     bin), v (m/s, > 0 downward), v_se, count (net, Int64). Bins with no net downward crossing have
@@ -80,25 +83,18 @@ def velocity_profile(
         r = df["r"].to_numpy().astype(float)
     else:
         r = np.hypot(df["x"].to_numpy(), df["y"].to_numpy())
-    nb = edges.size - 1
-    k = np.searchsorted(edges, r, side="right") - 1
-    k[r == edges[-1]] = nb - 1
-    keep = (k >= 0) & (k < nb)
-    k, d, r = k[keep], d[keep], r[keep]
-    u = -df["vz"].to_numpy().astype(float)[keep]
-    n = np.bincount(k, minlength=nb).astype(float)
-    net = np.bincount(k, weights=d, minlength=nb)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        v = np.where(net > 0, np.bincount(k, weights=u, minlength=nb) / net, math.nan)
-        r_mean = np.where(net > 0, np.bincount(k, weights=d * r, minlength=nb) / net, math.nan)
-        e = u - v[k] * d
-        ss = np.bincount(k, weights=e * e, minlength=nb)
-        se = np.where((n >= 2) & (net > 0), np.sqrt(n / (n - 1) * ss) / net, math.nan)
+    vz = df["vz"].to_numpy().astype(float)
+    # The engine's v(r) (dem-sampling's velocity_profile), here as the downward speed v = −v_z.
+    p = _core.velocity_profile(r.tolist(), vz.tolist(), d.astype(np.int64).tolist(), edges.tolist())
+    v = -np.asarray(p["mean"], dtype=float)
+    se = np.asarray(p["se"], dtype=float)
+    r_mean = np.asarray(p["r_mean"], dtype=float)
+    net = np.asarray(p["count"], dtype=np.int64)
     return _bin_frame(edges).with_columns(
         pl.Series("r_mean", r_mean),
         pl.Series("v", v),
         pl.Series("v_se", se),
-        pl.Series("count", np.rint(net).astype(np.int64), dtype=pl.Int64),
+        pl.Series("count", net, dtype=pl.Int64),
     ).select("bin", "r_lo", "r_hi", "r_mid", "r_mean", "v", "v_se", "count")
 
 
