@@ -154,6 +154,11 @@ def test_packing_profile_is_the_mean_and_se_over_snapshots():
     assert prof["snapshots"].to_list() == [ns] * nb
     win = A.packing_profile(df, window=(0.0, 0.95))  # snapshots 0..9
     assert win["phi"].to_numpy() == pytest.approx(phi[:10].mean(axis=0))
+    # NaN marks an empty bin in a snapshot: skipped, as in the engine.
+    holed = df.with_columns(pl.when((pl.col("snapshot") == 0) & (pl.col("bin") == 1)).then(math.nan).otherwise(pl.col("phi")).alias("phi"))
+    h = A.packing_profile(holed)
+    assert h["snapshots"].to_list() == [ns, ns - 1] + [ns] * (nb - 2)
+    assert h["phi"][1] == pytest.approx(phi[1:, 1].mean())
     with pytest.raises(ValueError, match="missing column"):
         A.packing_profile(df.drop("phi"))
 

@@ -134,7 +134,8 @@ def test_window_results_and_profiles_are_net(tmp_path):
 def test_analysis_profiles_are_the_engines(micro_run):
     # One statistics code: the analysis module's v(r) over the run's window [t0, t1) is the
     # engine's (profiles.parquet's v_mean and net counts, sign flipped: the analysis fits the
-    # downward speed), and converge's window statistics are run.json's, bit for bit.
+    # downward speed), its φ(r) the engine's φ mean, and converge's window statistics are
+    # run.json's, bit for bit.
     out = micro_run.out
     summary = json.loads((out / "run.json").read_text())
     R = summary["scene"]["outlet"]["radius"]
@@ -144,6 +145,9 @@ def test_analysis_profiles_are_the_engines(micro_run):
     mine = A.velocity_profile(pl.read_parquet(out / "crossings.parquet"), R, bins=nb, window=window)
     assert mine["count"].to_list() == prof["v_count"].to_list()
     np.testing.assert_allclose(mine["v"].to_numpy(), -prof["v_mean"].to_numpy(), rtol=1e-15, atol=0)
+    phi = A.packing_profile(pl.read_parquet(out / "packing.parquet"), window=window)
+    np.testing.assert_array_equal(phi["phi"].to_numpy(), prof["phi_mean"].to_numpy())
+    assert phi["snapshots"].to_list() == prof["phi_snapshots"].to_list()
     wr = window_results(out)
     res = summary["results"]
     for got, key in ((wr.w, "w_kg_s"), (wr.w_se, "w_se_kg_s"), (wr.v0, "v0_m_s"), (wr.phi0, "phi0"),

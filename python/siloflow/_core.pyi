@@ -14,6 +14,7 @@ __all__ = [
     "cli",
     "contact_time",
     "schemas",
+    "snapshot_profile",
     "velocity_profile",
     "window_results",
 ]
@@ -156,3 +157,4 @@ def blocking_analysis(
     direction: Optional[list[int]] = None,
 ) -> dict[str, Any]: ...
 def velocity_profile(r: list[float], vz: list[float], direction: list[int], edges: list[float]) -> dict[str, Any]: ...
+def snapshot_profile(profiles: list[list[float]]) -> dict[str, Any]: ...

@@ -893,6 +893,24 @@ fn velocity_profile<'py>(
     Ok(out)
 }
 
+/// φ(r) averaged over snapshots (dem-sampling's `ProfileAccumulator`): `profiles` holds one
+/// list of φ per bin per snapshot, all of the same length; NaN marks an empty bin and is skipped.
+/// Returns a dict of lists: mean, se (s/√N, NaN with N < 2), counts (N, values per bin).
+#[pyfunction]
+fn snapshot_profile<'py>(py: Python<'py>, profiles: Vec<Vec<f64>>) -> PyResult<Bound<'py, PyDict>> {
+    let nb = profiles.first().map_or(0, Vec::len);
+    let mut acc = dem_sampling::ProfileAccumulator::new(nb).map_err(value_error)?;
+    for (i, p) in profiles.iter().enumerate() {
+        acc.add(p)
+            .map_err(|e| value_error(format!("snapshot {i}: {e}")))?;
+    }
+    let out = PyDict::new(py);
+    out.set_item("mean", acc.mean())?;
+    out.set_item("se", acc.standard_error())?;
+    out.set_item("counts", acc.counts())?;
+    Ok(out)
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
@@ -906,5 +924,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(window_results, m)?)?;
     m.add_function(wrap_pyfunction!(blocking_analysis, m)?)?;
     m.add_function(wrap_pyfunction!(velocity_profile, m)?)?;
+    m.add_function(wrap_pyfunction!(snapshot_profile, m)?)?;
     Ok(())
 }

@@ -102,7 +102,10 @@ def packing_profile(packing: Table, window: tuple[float, float] | None = None) -
     """Volume fraction φ(r) averaged over snapshots (paper Fig. 3a).
 
     Per radial bin: φ = (1/N) Σ_snapshots φ_s, φ_se = s/√N (s with N − 1 in the denominator),
-    N the number of snapshots (optionally only those with ``window[0] <= time <= window[1]``).
+    N the number of snapshots with a value in the bin (NaN marks an empty bin and is skipped, as
+    in the engine: dem-sampling's ``ProfileAccumulator`` through ``siloflow._core``), optionally
+    only the snapshots with ``window[0] − 1e-9 <= time <= window[1] + 1e-9`` (a snapshot is an
+    instant; the one at the window's end belongs to it).
     Columns: bin, r_lo, r_hi, r_mid, phi, phi_se, snapshots.
     """
     df = _frame(packing, "packing")
@@ -113,24 +116,27 @@ def packing_profile(packing: Table, window: tuple[float, float] | None = None) -
         df = df.filter((pl.col("time") >= t0 - 1e-9) & (pl.col("time") <= t1 + 1e-9))
     if df.height == 0:
         raise ValueError("packing: no snapshots (in the sampling window)")
-    out = (
+    geo = (
         df.group_by("bin")
-        .agg(
-            pl.col("r_lo").first(),
-            pl.col("r_hi").first(),
-            pl.col("r_mid").first(),
-            phi=pl.col("phi").mean(),
-            phi_sd=pl.col("phi").std(ddof=1),
-            snapshots=pl.len().cast(pl.UInt64),
-        )
+        .agg(pl.col("r_lo").first(), pl.col("r_hi").first(), pl.col("r_mid").first())
         .sort("bin")
-        .with_columns(
-            (pl.col("phi_sd") / pl.col("snapshots").cast(pl.Float64).sqrt())
-            .fill_null(math.nan)
-            .alias("phi_se")
-        )
     )
-    return out.select("bin", "r_lo", "r_hi", "r_mid", "phi", "phi_se", "snapshots")
+    bins = geo["bin"].to_numpy().astype(np.int64)
+    # One row of the table per snapshot (without a snapshot column, the k-th row of each bin).
+    if "snapshot" in df.columns:
+        _, row = np.unique(df["snapshot"].to_numpy(), return_inverse=True)
+    else:
+        row = df.select(pl.int_range(pl.len()).over("bin"))[:, 0].to_numpy()
+    row = np.asarray(row, dtype=np.int64).ravel()
+    col = np.searchsorted(bins, df["bin"].to_numpy().astype(np.int64))
+    table = np.full((int(row.max()) + 1, bins.size), math.nan)
+    table[row, col] = df["phi"].to_numpy().astype(float)
+    p = _core.snapshot_profile(table.tolist())
+    return geo.with_columns(
+        pl.Series("phi", np.asarray(p["mean"], dtype=float)),
+        pl.Series("phi_se", np.asarray(p["se"], dtype=float)),
+        pl.Series("snapshots", np.asarray(p["counts"], dtype=np.uint64), dtype=pl.UInt64),
+    ).select("bin", "r_lo", "r_hi", "r_mid", "phi", "phi_se", "snapshots")
 
 
 def split_profiles(profiles: Table) -> tuple[pl.DataFrame, pl.DataFrame]:
