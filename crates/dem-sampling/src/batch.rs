@@ -192,19 +192,7 @@ mod tests {
     use crate::radial::velocity_profile;
     use crate::test_rng::SplitMix64;
 
-    fn crossing(time: f64, r: f64, vz: f64, direction: i8) -> Crossing {
-        Crossing {
-            time,
-            id: 0,
-            x: r,
-            y: 0.0,
-            r,
-            vx: 0.0,
-            vy: 0.0,
-            vz,
-            direction,
-        }
-    }
+    use crate::test_crossing as crossing;
 
     /// Independent crossings: the batch SE estimates the same σ/√n as the crossing SE. With
     /// B = 50 batches the estimate of an SE has a relative spread of 1/√(2(B − 1)) = 10 %, so it

@@ -330,19 +330,7 @@ mod tests {
     use super::*;
     use crate::crossing::DOWN;
 
-    fn crossing(time: f64, r: f64, vz: f64, direction: i8) -> Crossing {
-        Crossing {
-            time,
-            id: 0,
-            x: r,
-            y: 0.0,
-            r,
-            vx: 0.0,
-            vy: 0.0,
-            vz,
-            direction,
-        }
-    }
+    use crate::test_crossing as crossing;
 
     /// One bin of radius 0.1 m; `k` snapshots at the centres of k equal intervals of [0, 1) s.
     fn times(k: usize) -> Vec<f64> {

@@ -19,8 +19,13 @@
 
 use std::sync::Arc;
 
-use arrow::array::{ArrayRef, Float64Array, Int64Array, Int8Array, UInt32Array, UInt64Array};
-use arrow::datatypes::{DataType, Field, Schema, SchemaRef};
+use arrow::array::{
+    ArrayRef, Float64Array, Int64Array, Int8Array, PrimitiveArray, UInt32Array, UInt64Array,
+};
+use arrow::datatypes::{
+    ArrowPrimitiveType, DataType, Field, Float64Type, Int64Type, Schema, SchemaRef, UInt32Type,
+    UInt64Type,
+};
 use arrow::error::ArrowError;
 use arrow::record_batch::RecordBatch;
 use dem_sampling::{Crossing, FlowInterval};
@@ -691,28 +696,13 @@ fn column_as(
     })
 }
 
-fn required(table: &str, name: &str, col: Option<ArrayRef>) -> Result<ArrayRef, ArrowError> {
-    col.ok_or_else(|| invalid(format!("{table}: missing column `{name}`")))
-}
-
 /// Reads a `crossings` table ([`crossings_schema`]) back into crossings. A table without the
 /// `direction` column (written before upward crossings were recorded) holds downward crossings
 /// only, and reads as direction +1; any direction other than ±1 is an error naming the row.
 pub fn crossings_from_batches(batches: &[RecordBatch]) -> Result<Vec<Crossing>, ArrowError> {
     let mut out = Vec::new();
     for b in batches {
-        let f = |name: &str| -> Result<Vec<f64>, ArrowError> {
-            let col = required(
-                "crossings",
-                name,
-                column_as("crossings", b, name, &DataType::Float64)?,
-            )?;
-            Ok(col
-                .as_any()
-                .downcast_ref::<Float64Array>()
-                .map(|a| a.values().to_vec())
-                .unwrap_or_default())
-        };
+        let f = |name: &str| required_values::<Float64Type>("crossings", b, name);
         let (time, x, y, r, vx, vy, vz) = (
             f("time")?,
             f("x")?,
@@ -722,22 +712,10 @@ pub fn crossings_from_batches(batches: &[RecordBatch]) -> Result<Vec<Crossing>, 
             f("vy")?,
             f("vz")?,
         );
-        let id: Vec<u64> = match column_as("crossings", b, "id", &DataType::UInt64)? {
-            Some(c) => c
-                .as_any()
-                .downcast_ref::<UInt64Array>()
-                .map(|a| a.values().to_vec())
-                .unwrap_or_default(),
-            None => vec![0; b.num_rows()],
-        };
-        let direction: Vec<i64> = match column_as("crossings", b, "direction", &DataType::Int64)? {
-            Some(c) => c
-                .as_any()
-                .downcast_ref::<Int64Array>()
-                .map(|a| a.values().to_vec())
-                .unwrap_or_default(),
-            None => vec![1; b.num_rows()],
-        };
+        let id =
+            values::<UInt64Type>("crossings", b, "id")?.unwrap_or_else(|| vec![0; b.num_rows()]);
+        let direction = values::<Int64Type>("crossings", b, "direction")?
+            .unwrap_or_else(|| vec![1; b.num_rows()]);
         for i in 0..b.num_rows() {
             let d = direction[i];
             if d != 1 && d != -1 {
@@ -768,36 +746,39 @@ pub fn packing_from_batches(
 ) -> Result<Vec<(u32, f64, u32, f64)>, ArrowError> {
     let mut out = Vec::new();
     for b in batches {
-        let u = |name: &str| -> Result<Vec<u32>, ArrowError> {
-            let col = required(
-                "packing",
-                name,
-                column_as("packing", b, name, &DataType::UInt32)?,
-            )?;
-            Ok(col
-                .as_any()
-                .downcast_ref::<UInt32Array>()
-                .map(|a| a.values().to_vec())
-                .unwrap_or_default())
-        };
-        let f = |name: &str| -> Result<Vec<f64>, ArrowError> {
-            let col = required(
-                "packing",
-                name,
-                column_as("packing", b, name, &DataType::Float64)?,
-            )?;
-            Ok(col
-                .as_any()
-                .downcast_ref::<Float64Array>()
-                .map(|a| a.values().to_vec())
-                .unwrap_or_default())
-        };
+        let u = |name: &str| required_values::<UInt32Type>("packing", b, name);
+        let f = |name: &str| required_values::<Float64Type>("packing", b, name);
         let (snapshot, time, bin, phi) = (u("snapshot")?, f("time")?, u("bin")?, f("phi")?);
         for i in 0..b.num_rows() {
             out.push((snapshot[i], time[i], bin[i], phi[i]));
         }
     }
     Ok(out)
+}
+
+/// The values of column `name` of `batch`, cast to `T` ([`column_as`]); None when the table
+/// lacks it.
+fn values<T: ArrowPrimitiveType>(
+    table: &str,
+    batch: &RecordBatch,
+    name: &str,
+) -> Result<Option<Vec<T::Native>>, ArrowError> {
+    Ok(column_as(table, batch, name, &T::DATA_TYPE)?.map(|c| {
+        c.as_any()
+            .downcast_ref::<PrimitiveArray<T>>()
+            .map(|a| a.values().to_vec())
+            .unwrap_or_default()
+    }))
+}
+
+/// [`values`] of a column the table must have.
+fn required_values<T: ArrowPrimitiveType>(
+    table: &str,
+    batch: &RecordBatch,
+    name: &str,
+) -> Result<Vec<T::Native>, ArrowError> {
+    values::<T>(table, batch, name)?
+        .ok_or_else(|| invalid(format!("{table}: missing column `{name}`")))
 }
 
 #[cfg(test)]
