@@ -17,7 +17,7 @@
 //! own correlation time, where the blocking analysis reaches its plateau).
 
 use crate::crossing::Crossing;
-use crate::error::{check_finite, Result, SamplingError};
+use crate::error::{check_window, Result, SamplingError};
 use crate::radial::RadialBins;
 use std::ops::Range;
 
@@ -40,19 +40,6 @@ fn check_batches(batches: usize, most: usize, what: &str) -> Result<()> {
             field: "batches",
             value: batches,
             allowed: format!("2 ..= {most} ({what})"),
-        });
-    }
-    Ok(())
-}
-
-fn check_window(t0: f64, t1: f64) -> Result<()> {
-    check_finite("t0", t0, "s")?;
-    check_finite("t1", t1, "s")?;
-    if t1 <= t0 {
-        return Err(SamplingError::OutOfRange {
-            field: "t1",
-            value: t1,
-            allowed: format!("> t0 = {t0}, in s"),
         });
     }
     Ok(())

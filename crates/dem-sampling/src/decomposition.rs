@@ -51,7 +51,7 @@
 //! blocking length).
 
 use crate::crossing::Crossing;
-use crate::error::{check_finite, check_len, check_positive, Result, SamplingError};
+use crate::error::{check_len, check_positive, check_window, Result, SamplingError};
 use crate::radial::RadialBins;
 
 /// One φ snapshot of both prisms: its time (s) and φ per radial bin (dimensionless) of the
@@ -130,15 +130,7 @@ pub fn flux_decomposition(
     density: f64,
     batches: usize,
 ) -> Result<FluxDecomposition> {
-    check_finite("t0", t0, "s")?;
-    check_finite("t1", t1, "s")?;
-    if t1 <= t0 {
-        return Err(SamplingError::OutOfRange {
-            field: "t1",
-            value: t1,
-            allowed: format!("> t0 = {t0}, in s"),
-        });
-    }
+    check_window(t0, t1)?;
     check_positive("mass", mass, "kg")?;
     check_positive("density", density, "kg/m³")?;
     let nb = bins.nbins();

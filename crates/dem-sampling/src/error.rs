@@ -218,6 +218,20 @@ pub(crate) fn element_error3(
     }
 }
 
+/// A time window [t0, t1): both finite (s) and t1 > t0.
+pub(crate) fn check_window(t0: f64, t1: f64) -> Result<()> {
+    check_finite("t0", t0, "s")?;
+    check_finite("t1", t1, "s")?;
+    if t1 <= t0 {
+        return Err(SamplingError::OutOfRange {
+            field: "t1",
+            value: t1,
+            allowed: format!("> t0 = {t0}, in s"),
+        });
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
