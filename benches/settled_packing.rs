@@ -28,6 +28,23 @@ fn paper_sim(pos: &[Vec3], threads: usize) -> Simulation {
     sim
 }
 
+/// FNV-1a over the bits of every position and velocity, in id order: equal hashes mean
+/// bit-identical states (whatever the thread count, and before and after an optimisation).
+fn state_hash(sim: &Simulation) -> u64 {
+    let p = sim.particles();
+    let mut order: Vec<usize> = (0..p.len()).collect();
+    order.sort_unstable_by_key(|&k| p.id[k]);
+    let mut h = 0xcbf2_9ce4_8422_2325u64;
+    for k in order {
+        for c in p.pos[k].iter().chain(p.vel[k].iter()) {
+            for b in c.to_bits().to_le_bytes() {
+                h = (h ^ b as u64).wrapping_mul(0x0100_0000_01b3);
+            }
+        }
+    }
+    h
+}
+
 fn main() {
     let mut counts = Vec::new();
     let mut threads = vec![1usize, 2];
@@ -48,8 +65,8 @@ fn main() {
     if counts.is_empty() {
         counts = vec![20_000, 131_072];
     }
-    println!("| particles | threads | steps | particle-steps/s | parallel efficiency | pairs % | neighbor % | walls % | integrate % | bytes/particle | pairs/particle | contacts/particle | rebuilds |");
-    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    println!("| particles | threads | steps | particle-steps/s | parallel efficiency | pairs % | neighbor % | walls % | integrate % | bytes/particle | pairs/particle | contacts/particle | rebuilds | state hash |");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     for &n in &counts {
         let pos = settled(n, *threads.iter().max().unwrap());
         let mut base: Option<(usize, f64)> = None;
@@ -68,7 +85,7 @@ fn main() {
             let pct = |a: f64, b: f64| 100.0 * (a - b) / wall;
             let contacts = sim.contacts().len();
             println!(
-                "| {n} | {t} | {steps} | {rate:.3e} | {efficiency:.2} | {:.0} | {:.0} | {:.0} | {:.0} | {} | {:.2} | {:.2} | {} |",
+                "| {n} | {t} | {steps} | {rate:.3e} | {efficiency:.2} | {:.0} | {:.0} | {:.0} | {:.0} | {} | {:.2} | {:.2} | {} | {:016x} |",
                 pct(s1.pairs_s, s0.pairs_s),
                 pct(s1.neighbor_s, s0.neighbor_s),
                 pct(s1.walls_s, s0.walls_s),
@@ -76,7 +93,8 @@ fn main() {
                 sim.memory_bytes() / n,
                 sim.stats().pairs as f64 / n as f64,
                 contacts as f64 / n as f64,
-                sim.stats().rebuilds - r0
+                sim.stats().rebuilds - r0,
+                state_hash(&sim),
             );
         }
     }

@@ -43,7 +43,7 @@ pub(crate) struct PairInputs<'a> {
     pub omega: &'a [Vec3],
     pub radius: &'a [f64],
     pub list: &'a NeighborList,
-    pub gamma: &'a [f64],
+    pub gamma: &'a PairGamma,
     pub law: &'a ContactLaw,
     pub dt: f64,
     pub inv_mass: &'a [f64],
@@ -53,6 +53,64 @@ pub(crate) struct PairInputs<'a> {
     /// first one, or after the state was changed from outside), where `vel` and `omega` are taken
     /// to be those of the evaluation time.
     pub resolve: bool,
+}
+
+/// γ_n of the listed pairs (kg/s), which depends on the pair's reduced mass only.
+#[derive(Debug, Clone)]
+pub(crate) enum PairGamma {
+    /// Every particle has the same mass (a monodisperse scene): one value serves every pair, and
+    /// no per-slot array is stored or read.
+    Uniform(f64),
+    /// One value per slot of the neighbour list.
+    PerSlot(Vec<f64>),
+}
+
+impl Default for PairGamma {
+    fn default() -> Self {
+        PairGamma::PerSlot(Vec::new())
+    }
+}
+
+impl PairGamma {
+    /// γ_n for every slot of `list`, from the particle masses: [`PairGamma::Uniform`] when all
+    /// masses are bitwise equal (the same value each slot would get).
+    pub fn build(list: &NeighborList, mass: &[f64], law: &ContactLaw) -> Self {
+        let pair = |mi: f64, mj: f64| law.gamma_n(crate::material::reduced_mass(mi, mj));
+        match mass.first() {
+            None => PairGamma::Uniform(0.0),
+            Some(&m0) if mass.iter().all(|m| m.to_bits() == m0.to_bits()) => {
+                PairGamma::Uniform(pair(m0, m0))
+            }
+            Some(_) => {
+                let mut g = Vec::with_capacity(list.len());
+                for (i, slots) in list.rows() {
+                    g.extend(
+                        list.j[slots]
+                            .iter()
+                            .map(|&j| pair(mass[i], mass[j as usize])),
+                    );
+                }
+                PairGamma::PerSlot(g)
+            }
+        }
+    }
+
+    /// γ_n of slot `s`.
+    #[inline(always)]
+    pub fn get(&self, s: usize) -> f64 {
+        match self {
+            PairGamma::Uniform(g) => *g,
+            PairGamma::PerSlot(v) => v[s],
+        }
+    }
+
+    /// Bytes allocated.
+    pub fn bytes(&self) -> usize {
+        match self {
+            PairGamma::Uniform(_) => 0,
+            PairGamma::PerSlot(v) => v.capacity() * std::mem::size_of::<f64>(),
+        }
+    }
 }
 
 /// Per-particle half kicks of the previous evaluation, F Δt/(2m) and T Δt/(2I) (m/s, rad/s):
@@ -134,7 +192,8 @@ const CLOSED: u8 = 2;
 /// allocation; [`Scratch::reset`] after each rebuild.
 #[derive(Debug, Default, Clone)]
 pub(crate) struct Scratch {
-    /// Slots in contact, packed at the front of each chunk's range.
+    /// Slots in contact of the chunk being evaluated (serial pass; each worker of the parallel
+    /// pass has its own), packed at the front; sized to the chunk.
     contact_slots: Vec<u32>,
     /// Force on the row particle i per slot (zero when apart), N.
     force: Vec<Vec3>,
@@ -154,7 +213,6 @@ impl Scratch {
     /// as possibly touching, so that the first pass drops the history of pairs found apart (and
     /// checks each of them for a closing step).
     pub fn reset(&mut self, nslots: usize, friction: bool) {
-        self.contact_slots.resize(nslots, 0);
         self.force.resize(nslots, Vec3::zeros());
         if friction {
             self.nxft.resize(nslots, Vec3::zeros());
@@ -181,6 +239,12 @@ impl Scratch {
     /// The stored half kicks no longer match the particle storage (it was permuted).
     pub fn stale_half_kicks(&mut self) {
         self.kicks.fresh = false;
+    }
+
+    /// Force on the row particle i of each slot at the last pass, N (zero for a pair apart,
+    /// except in its closing step).
+    pub fn slot_force(&self) -> &[Vec3] {
+        &self.force
     }
 
     /// The half kicks (dv, dw) of the last pass, per particle (dw is empty without friction).
@@ -243,6 +307,24 @@ struct ChunkBuffers<'a> {
     contact_slots: &'a mut [u32],
     force: &'a mut [Vec3],
     nxft: &'a mut [Vec3],
+}
+
+/// One chunk's slot buffers for a worker of the parallel pass: (chunk, history, n × F_t, touching,
+/// force).
+type ChunkTask<'a> = (
+    usize,
+    &'a mut [Vec3],
+    &'a mut [Vec3],
+    &'a mut [u8],
+    &'a mut [Vec3],
+);
+
+/// The first `len` entries of a contact-slot buffer, grown when a chunk needs more.
+fn chunk_slots(buf: &mut Vec<u32>, len: usize) -> &mut [u32] {
+    if buf.len() < len {
+        buf.resize(len, 0);
+    }
+    &mut buf[..len]
 }
 
 /// Detects and evaluates the contacts of rows `rows`, whose slots start at `slot_base`.
@@ -341,7 +423,7 @@ fn pair_closing(inp: &PairInputs<'_>, kicks: &HalfKicks, s: usize) -> Option<Vec
     let n = d / dist;
     let vn_hat = ((vi + kicks.dv[i]) - (vj + kicks.dv[j])).dot(&n);
     let w = contact::normal::closing_weight(delta, delta_prev);
-    Some(n * contact::normal::closing(inp.law, vn_hat, inp.gamma[s], w))
+    Some(n * contact::normal::closing(inp.law, vn_hat, inp.gamma.get(s), w))
 }
 
 /// Evaluates the `n` contacts packed at the front of `b.contact_slots`, [`L`] at a time.
@@ -385,7 +467,10 @@ fn kernel<const FRICTION: bool>(
             vrel_hat = vrel_hat - w_hat.cross(&n_hat);
             h = lane3(b.hist, &hl);
         }
-        let gamma = lane1(inp.gamma, &sl);
+        let gamma = match inp.gamma {
+            PairGamma::Uniform(g) => Lanes::splat(*g),
+            PairGamma::PerSlot(g) => lane1(g, &sl),
+        };
         let ContactOutput {
             force, n_cross_ft, ..
         } = contact::evaluate::<Lanes, FRICTION>(
@@ -514,7 +599,7 @@ pub(crate) fn pairs<const FRICTION: bool>(
             let b = ChunkBuffers {
                 hist,
                 touching: &mut scratch.touching[sa..sb],
-                contact_slots: &mut scratch.contact_slots[sa..sb],
+                contact_slots: chunk_slots(&mut scratch.contact_slots, sb - sa),
                 force: &mut scratch.force[sa..sb],
                 nxft,
             };
@@ -547,36 +632,32 @@ pub(crate) fn pairs<const FRICTION: bool>(
         let mut hist = split_at_bounds(&mut out.hist[..], fb).into_iter();
         let mut nxft = split_at_bounds(&mut scratch.nxft[..], fb).into_iter();
         let tc = split_at_bounds(&mut scratch.touching[..], &slot_bounds);
-        let cs = split_at_bounds(&mut scratch.contact_slots[..], &slot_bounds);
         let cf = split_at_bounds(&mut scratch.force[..], &slot_bounds);
         let tasks: Vec<_> = tc
             .into_iter()
-            .zip(cs)
             .zip(cf)
             .enumerate()
-            .map(|(c, ((touching, contact_slots), force))| {
+            .map(|(c, (touching, force))| {
                 let (hist, nxft) = if FRICTION {
                     (hist.next().unwrap(), nxft.next().unwrap())
                 } else {
                     (&mut [][..], &mut [][..])
                 };
-                (
-                    c,
-                    ChunkBuffers {
-                        hist,
-                        touching,
-                        contact_slots,
-                        force,
-                        nxft,
-                    },
-                )
+                (c, hist, nxft, touching, force)
             })
             .collect();
         let kicks = &scratch.kicks;
-        let run = |(c, b): (usize, ChunkBuffers<'_>)| {
+        let run = |buf: &mut Vec<u32>, (c, hist, nxft, touching, force): ChunkTask<'_>| {
+            let b = ChunkBuffers {
+                contact_slots: chunk_slots(buf, touching.len()),
+                hist,
+                touching,
+                force,
+                nxft,
+            };
             chunk_pass::<FRICTION>(inp, kicks, bounds[c]..bounds[c + 1], slot_bounds[c], b)
         };
-        tasks.into_par_iter().for_each(run);
+        tasks.into_par_iter().for_each_init(Vec::new, run);
     }
     let scratch = &*scratch;
     let forces = split_at_bounds(&mut out.force[..], bounds);
@@ -626,6 +707,9 @@ pub struct WallList {
     /// −1 below, 0 not in face contact (see [`crate::walls::orifice_plate`]); empty for one-sided
     /// walls.
     pub side: Vec<i8>,
+    /// Force the wall applied on each entry at the last evaluation (zero when apart, except in
+    /// the closing step after a release), N: what [`crate::Simulation::contacts`] reports.
+    pub applied: Vec<Vec3>,
 }
 
 /// Adds the contact forces of one wall to the particles it lists. `dv`, `dw`: the half kicks of
@@ -651,6 +735,8 @@ pub(crate) fn wall_pass<const FRICTION: bool>(
     resolve: bool,
 ) {
     let sided = !wl.side.is_empty();
+    wl.applied.clear();
+    wl.applied.resize(wl.particle.len(), Vec3::zeros());
     for e in 0..wl.particle.len() {
         let i = wl.particle[e] as usize;
         let ri = radius[i];
@@ -671,7 +757,9 @@ pub(crate) fn wall_pass<const FRICTION: bool>(
                 if delta_prev > 0.0 {
                     let vn_hat = (vel[i] + dv[i]).dot(&n);
                     let w = contact::normal::closing_weight(delta, delta_prev);
-                    force[i] += n * contact::normal::closing(law, vn_hat, wl.gamma[e], w);
+                    let f = n * contact::normal::closing(law, vn_hat, wl.gamma[e], w);
+                    wl.applied[e] = f;
+                    force[i] += f;
                 }
             }
             continue;
@@ -698,7 +786,9 @@ pub(crate) fn wall_pass<const FRICTION: bool>(
             dt,
             resolve,
         );
-        force[i] += Vec3::from(out.force);
+        let f = Vec3::from(out.force);
+        wl.applied[e] = f;
+        force[i] += f;
         if FRICTION {
             wl.hist[e] = h.into();
             torque[i] -= Vec3::from(out.n_cross_ft) * ri;

@@ -199,6 +199,8 @@ impl NeighborList {
             j.extend_from_slice(&row);
             start.push(j.len() as u32);
         }
+        // The list lives until the next rebuild: give back the reserve.
+        j.shrink_to_fit();
         let mut slot_row = Vec::with_capacity(j.len());
         for i in 0..n {
             slot_row.resize(start[i + 1] as usize, i as u32);

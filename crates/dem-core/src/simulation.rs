@@ -19,7 +19,7 @@
 //! stops with [`DemError::NonFinite`]; [`Simulation::health`] gives a driver the numbers to watch.
 
 use crate::error::{check_range, DemError, Result};
-use crate::forces::{self, PairInputs, PairOutputs, Scratch, WallList};
+use crate::forces::{self, PairGamma, PairInputs, PairOutputs, Scratch, WallList};
 use crate::history;
 use crate::material::{
     check_tangential_time_step, check_time_step, reduced_mass, ContactLaw, ContactTimes, Material,
@@ -239,7 +239,7 @@ pub struct Simulation {
     friction: bool,
     particles: Particles,
     list: NeighborList,
-    pair_gamma: Vec<f64>,
+    pair_gamma: PairGamma,
     pair_hist: Vec<Vec3>,
     wall_lists: Vec<WallList>,
     ref_pos: Vec<Vec3>,
@@ -298,7 +298,7 @@ impl Simulation {
             law,
             particles: Particles::default(),
             list: NeighborList::default(),
-            pair_gamma: Vec::new(),
+            pair_gamma: PairGamma::default(),
             pair_hist: Vec::new(),
             ref_pos: Vec::new(),
             bounds: vec![0],
@@ -949,6 +949,9 @@ impl Simulation {
                 if let Some(e) = wl.particle.iter().position(|&pi| pi as usize == k) {
                     wl.particle.remove(e);
                     wl.gamma.remove(e);
+                    if !wl.applied.is_empty() {
+                        wl.applied.remove(e);
+                    }
                     if !wl.hist.is_empty() {
                         wl.hist.remove(e);
                     }
@@ -1337,14 +1340,7 @@ impl Simulation {
         }
         let p = &self.particles;
         self.list = NeighborList::build(&p.pos, &p.radius, skin, &grid);
-        self.pair_gamma.clear();
-        for (i, slots) in self.list.rows() {
-            for s in slots {
-                let j = self.list.j[s] as usize;
-                self.pair_gamma
-                    .push(self.law.gamma_n(reduced_mass(p.mass[i], p.mass[j])));
-            }
-        }
+        self.pair_gamma = PairGamma::build(&self.list, &p.mass, &self.law);
         self.pair_hist = if friction {
             history::restore_pairs(&saved_pairs, &self.list, &p.id)
         } else {
@@ -1361,6 +1357,7 @@ impl Simulation {
             wl.particle.clear();
             wl.gamma.clear();
             wl.side.clear();
+            wl.applied.clear();
             let two_sided = wall.is_two_sided();
             for i in 0..p.len() {
                 let side = if sides.is_empty() {
@@ -1397,71 +1394,59 @@ impl Simulation {
         self.stats.rebuilds += 1;
     }
 
-    /// The contacts of the current state, with forces evaluated from the stored history and the
-    /// current velocities (the history is not advanced).
+    /// The contacts of the current state, with the forces the last evaluation applied (those of
+    /// the current positions: the normal part along n, opening-step weight included, and the
+    /// magnitude of the rest). Empty while the forces are stale (before the first step, or after
+    /// the state was changed from outside, until the next `step`, which may be `step(0)`).
     pub fn contacts(&self) -> Vec<ContactRecord> {
         let p = &self.particles;
-        let law = &self.law;
         let mut out = Vec::new();
-        let tangential =
-            |n: &Vec3, vrel: &Vec3, fn_mag: f64, gamma: f64, h: Option<&Vec3>| -> f64 {
-                if !self.friction {
-                    return 0.0;
+        if !(self.list_valid && self.forces_valid) {
+            return out;
+        }
+        let split = |f: &Vec3, n: &Vec3| {
+            let fn_mag = f.dot(n);
+            (fn_mag, (f - n * fn_mag).norm())
+        };
+        let slot_force = self.scratch.slot_force();
+        for (i, slots) in self.list.rows() {
+            for s in slots {
+                let j = self.list.j[s] as usize;
+                let d = p.pos[i] - p.pos[j];
+                let rs = p.radius[i] + p.radius[j];
+                let dist = d.norm();
+                if dist >= rs {
+                    continue;
                 }
-                let vt = vrel - n * vrel.dot(n);
-                let ft = -(h.copied().unwrap_or_else(Vec3::zeros) * law.kt)
-                    - vt * (gamma * law.gamma_t_ratio);
-                ft.norm().min(law.mu * fn_mag.max(0.0))
-            };
-        if self.list_valid {
-            for (i, slots) in self.list.rows() {
-                for s in slots {
-                    let j = self.list.j[s] as usize;
-                    let d = p.pos[i] - p.pos[j];
-                    let rs = p.radius[i] + p.radius[j];
-                    let dist = d.norm();
-                    if dist >= rs {
-                        continue;
-                    }
-                    let n = if dist > 0.0 { d / dist } else { Vec3::z() };
-                    let vrel = p.vel[i]
-                        - p.vel[j]
-                        - (p.omega[i] * p.radius[i] + p.omega[j] * p.radius[j]).cross(&n);
-                    let fn_mag =
-                        contact::normal::force(law, rs - dist, vrel.dot(&n), self.pair_gamma[s]);
-                    let ft =
-                        tangential(&n, &vrel, fn_mag, self.pair_gamma[s], self.pair_hist.get(s));
-                    out.push(ContactRecord {
-                        i: p.id[i],
-                        j: p.id[j] as i64,
-                        wall: None,
-                        overlap: rs - dist,
-                        fn_mag,
-                        ft_mag: ft,
-                    });
-                }
+                let n = if dist > 0.0 { d / dist } else { Vec3::z() };
+                let (fn_mag, ft_mag) = split(&slot_force[s], &n);
+                out.push(ContactRecord {
+                    i: p.id[i],
+                    j: p.id[j] as i64,
+                    wall: None,
+                    overlap: rs - dist,
+                    fn_mag,
+                    ft_mag,
+                });
             }
-            for (w, (wall, wl)) in self.cfg.walls.iter().zip(&self.wall_lists).enumerate() {
-                for (e, &pi) in wl.particle.iter().enumerate() {
-                    let i = pi as usize;
-                    let side = wl.side.get(e).copied().unwrap_or(0);
-                    let (dist, n, _) = wall.contact(&p.pos[i], side);
-                    if dist >= p.radius[i] {
-                        continue;
-                    }
-                    let vrel = p.vel[i] - (p.omega[i] * p.radius[i]).cross(&n);
-                    let fn_mag =
-                        contact::normal::force(law, p.radius[i] - dist, vrel.dot(&n), wl.gamma[e]);
-                    let ft = tangential(&n, &vrel, fn_mag, wl.gamma[e], wl.hist.get(e));
-                    out.push(ContactRecord {
-                        i: p.id[i],
-                        j: wall.kind_code(),
-                        wall: Some(w),
-                        overlap: p.radius[i] - dist,
-                        fn_mag,
-                        ft_mag: ft,
-                    });
+        }
+        for (w, (wall, wl)) in self.cfg.walls.iter().zip(&self.wall_lists).enumerate() {
+            for (e, &pi) in wl.particle.iter().enumerate() {
+                let i = pi as usize;
+                let side = wl.side.get(e).copied().unwrap_or(0);
+                let (dist, n, _) = wall.contact(&p.pos[i], side);
+                if dist >= p.radius[i] {
+                    continue;
                 }
+                let (fn_mag, ft_mag) = split(&wl.applied.get(e).copied().unwrap_or_default(), &n);
+                out.push(ContactRecord {
+                    i: p.id[i],
+                    j: wall.kind_code(),
+                    wall: Some(w),
+                    overlap: p.radius[i] - dist,
+                    fn_mag,
+                    ft_mag,
+                });
             }
         }
         out
@@ -1542,13 +1527,14 @@ impl Simulation {
             + b(&l.row)
             + b(&l.t_start)
             + b(&l.t_slot)
-            + b(&self.pair_gamma)
+            + b(&l.t_col)
+            + self.pair_gamma.bytes()
             + b(&self.pair_hist)
             + b(&self.ref_pos);
         let walls: usize = self
             .wall_lists
             .iter()
-            .map(|w| b(&w.particle) + b(&w.gamma) + b(&w.hist) + b(&w.side))
+            .map(|w| b(&w.particle) + b(&w.gamma) + b(&w.hist) + b(&w.side) + b(&w.applied))
             .sum();
         let s = &self.scratch;
         particles + list + walls + s.bytes()

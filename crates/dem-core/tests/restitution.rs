@@ -122,6 +122,53 @@ fn particle_wall_clipped() {
     }
 }
 
+/// A head-on impact of spheres of radius R and R/2 (mass ratio 8): the damping is set per pair
+/// from the reduced mass (the engine's per-slot γ_n, used when the masses differ), so the
+/// restitution is the target's, within the same discretisation bound at that pair's ω₀Δt.
+#[test]
+fn unequal_spheres_get_the_restitution_of_their_reduced_mass() {
+    use dem_core::ParticleInit;
+    for (e, clip) in [(0.5, false), (0.9, false), (0.5, true)] {
+        let mat = material(e, 0.5, clip);
+        let (r1, r2) = (R, 0.5 * R);
+        let (m1, m2) = (mat.sphere_mass(r1), mat.sphere_mass(r2));
+        let ct = mat.contact_times(reduced_mass(m1, m2));
+        // Zero total momentum: u1 m1 = u2 m2, u1 + u2 = V0.
+        let (u1, u2) = (V0 * m2 / (m1 + m2), V0 * m1 / (m1 + m2));
+        let gap = V0 * DT + 2e-9;
+        let mut sim = dem_core::Simulation::new(free_scene(mat, DT), 1).unwrap();
+        let ids = sim
+            .add_particles(&[
+                ParticleInit {
+                    velocity: dem_core::Vec3::new(u1, 0.0, 0.0),
+                    ..ParticleInit::at_rest(dem_core::Vec3::new(-r1 - 0.5 * gap, 0.0, 0.0), r1)
+                },
+                ParticleInit {
+                    velocity: dem_core::Vec3::new(-u2, 0.0, 0.0),
+                    ..ParticleInit::at_rest(dem_core::Vec3::new(r2 + 0.5 * gap, 0.0, 0.0), r2)
+                },
+            ])
+            .unwrap();
+        let (a, b) = (ids[0], ids[1]);
+        let (mut touched, mut apart) = (false, 0);
+        while apart < 2 {
+            sim.step(1).unwrap();
+            if r1 + r2 - (pos(&sim, a) - pos(&sim, b)).norm() > 0.0 {
+                touched = true;
+            } else if touched {
+                apart += 1;
+            }
+        }
+        let measured = -(vel(&sim, a).x - vel(&sim, b).x) / V0;
+        let expected = exact_restitution(ct.zeta, clip);
+        let tol = restitution_tolerance(ct.zeta, ct.omega0 * DT, clip);
+        assert!(
+            (measured - expected).abs() <= tol,
+            "e={e} clip={clip}: measured {measured}, expected {expected} (tol {tol:e})"
+        );
+    }
+}
+
 #[test]
 fn paper_contact_lasts_77_steps() {
     let imp = head_on(material(0.9, 0.5, false), DT, V0, false);
