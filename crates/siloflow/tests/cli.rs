@@ -189,3 +189,53 @@ fn a_scene_without_an_outlet_is_reported_as_a_fill() {
     assert!(cost.contains("upper bound: 3.00 s simulated"), "{cost}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// Ctrl-C (SIGINT) during a run stops it with a checkpoint of that moment and exit code 130, and
+/// `--resume` continues from there.
+#[cfg(unix)]
+#[test]
+fn ctrl_c_checkpoints_a_run_that_resumes() {
+    use std::io::{BufRead, BufReader};
+    use std::process::Stdio;
+    let dir = std::env::temp_dir().join(format!("siloflow-cli-sigint-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let out = dir.to_str().unwrap();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_siloflow"))
+        .args(["run", &scene("tiny_R04.toml"), "--out", out, "--quiet"])
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut lines = BufReader::new(child.stderr.take().unwrap()).lines();
+    // Interrupt during the discharge, once the outlet has opened.
+    for line in lines.by_ref() {
+        if line.unwrap().starts_with("outlet open") {
+            break;
+        }
+    }
+    let kill = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(kill.success());
+    let rest: Vec<String> = lines.map(|l| l.unwrap()).collect();
+    let code = child.wait().unwrap().code();
+    assert_eq!(code, Some(130), "{rest:?}");
+    assert!(
+        rest.iter()
+            .any(|l| l.contains("continue with: siloflow run --resume")),
+        "{rest:?}"
+    );
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("run.json")).unwrap()).unwrap();
+    assert_eq!(summary["status"], "interrupted");
+    let t_stop = summary["simulated_time_s"].as_f64().unwrap();
+    assert!(dir.join("checkpoint.bin").exists());
+    let until = format!("{}", t_stop + 0.01);
+    let (code, _, err) = siloflow(&["run", "--resume", out, "--until", &until, "--quiet"]);
+    assert_eq!(code, 0, "{err}");
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("run.json")).unwrap()).unwrap();
+    let t_resumed = summary["simulated_time_s"].as_f64().unwrap();
+    assert!(t_resumed > t_stop + 0.009, "{t_stop} -> {t_resumed}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
