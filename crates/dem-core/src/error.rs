@@ -4,9 +4,10 @@
 use std::fmt;
 
 /// An error raised by the engine.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum DemError {
     /// An input value outside its allowed range (or not finite).
+    #[error("invalid {field} = {value}: allowed {allowed}")]
     InvalidInput {
         /// Name of the field, e.g. `material.restitution` or `particles[3].position`.
         field: String,
@@ -17,6 +18,7 @@ pub enum DemError {
     },
     /// The time step does not resolve the contact (explicit integration would be inaccurate or
     /// unstable).
+    #[error("time step dt = {dt:e} s is too large: allowed dt <= {dt_max:e} s ({reason})")]
     UnstableTimeStep {
         /// The time step that was asked for, s.
         dt: f64,
@@ -26,6 +28,7 @@ pub enum DemError {
         reason: String,
     },
     /// A non-finite number appeared in the state during a run.
+    #[error("non-finite {quantity} of particle id {id} at step {step}")]
     NonFinite {
         /// Step counter at which it was detected.
         step: u64,
@@ -36,6 +39,10 @@ pub enum DemError {
     },
     /// A sphere being added overlaps another sphere or a wall by more than
     /// `Safeguards::max_initial_overlap` of the smaller radius.
+    #[error(
+        "{first} overlaps {second}: overlap = {ratio:.4} of the smaller radius, allowed <= {max_ratio} (Safeguards::max_initial_overlap){}; place the spheres apart, or add them with OverlapPolicy::Allow and call Simulation::relax_overlaps before stepping",
+        more_overlaps(*more)
+    )]
     InitialOverlap {
         /// The sphere being added, e.g. `particles[3]` (index in the batch).
         first: String,
@@ -50,6 +57,9 @@ pub enum DemError {
         more: usize,
     },
     /// `Simulation::relax_overlaps` did not bring every overlap down to the requested fraction.
+    #[error(
+        "relax_overlaps did not converge: the largest overlap is {max_overlap_ratio:.4} of the smaller radius after {iterations} iterations, allowed <= {target}; allow more iterations, or give the spheres more room (the packing may be too dense to relax)"
+    )]
     RelaxNotConverged {
         /// Sweeps done.
         iterations: usize,
@@ -75,55 +85,14 @@ impl DemError {
     }
 }
 
-impl fmt::Display for DemError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            DemError::InvalidInput {
-                field,
-                value,
-                allowed,
-            } => {
-                write!(f, "invalid {field} = {value}: allowed {allowed}")
-            }
-            DemError::UnstableTimeStep { dt, dt_max, reason } => write!(
-                f,
-                "time step dt = {dt:e} s is too large: allowed dt <= {dt_max:e} s ({reason})"
-            ),
-            DemError::NonFinite { step, id, quantity } => {
-                write!(
-                    f,
-                    "non-finite {quantity} of particle id {id} at step {step}"
-                )
-            }
-            DemError::InitialOverlap {
-                first,
-                second,
-                ratio,
-                max_ratio,
-                more,
-            } => {
-                write!(
-                    f,
-                    "{first} overlaps {second}: overlap = {ratio:.4} of the smaller radius, allowed <= {max_ratio} (Safeguards::max_initial_overlap)"
-                )?;
-                if *more > 0 {
-                    write!(f, "; {more} more overlaps of the batch exceed it")?;
-                }
-                write!(f, "; place the spheres apart, or add them with OverlapPolicy::Allow and call Simulation::relax_overlaps before stepping")
-            }
-            DemError::RelaxNotConverged {
-                iterations,
-                max_overlap_ratio,
-                target,
-            } => write!(
-                f,
-                "relax_overlaps did not converge: the largest overlap is {max_overlap_ratio:.4} of the smaller radius after {iterations} iterations, allowed <= {target}; allow more iterations, or give the spheres more room (the packing may be too dense to relax)"
-            ),
-        }
+/// The clause of [`DemError::InitialOverlap`] about the batch's other overlaps.
+fn more_overlaps(more: usize) -> String {
+    if more > 0 {
+        format!("; {more} more overlaps of the batch exceed it")
+    } else {
+        String::new()
     }
 }
-
-impl std::error::Error for DemError {}
 
 /// Result alias used throughout the crate.
 pub type Result<T> = std::result::Result<T, DemError>;

@@ -4,12 +4,11 @@
 //! message names the offending field, the value it had and the range that is allowed, e.g.
 //! `dt = -1e-6 is out of range (allowed: finite and > 0, in s)`.
 
-use std::fmt;
-
 /// Why an input was rejected.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SamplingError {
     /// A scalar parameter outside its allowed range (NaN, infinite, non-positive size, empty range…).
+    #[error("{field} = {value} is out of range (allowed: {allowed})")]
     OutOfRange {
         /// Name of the parameter, as in the function signature.
         field: &'static str,
@@ -19,6 +18,7 @@ pub enum SamplingError {
         allowed: String,
     },
     /// One element of an input slice outside its allowed range.
+    #[error("{field}[{index}]{} = {value} is out of range (allowed: {allowed})", component_suffix(*component))]
     ElementOutOfRange {
         /// Name of the slice, as in the function signature.
         field: &'static str,
@@ -32,6 +32,7 @@ pub enum SamplingError {
         allowed: String,
     },
     /// An integer parameter (bin count, block count, …) outside its allowed range.
+    #[error("{field} = {value} is out of range (allowed: {allowed})")]
     CountOutOfRange {
         /// Name of the parameter.
         field: &'static str,
@@ -41,6 +42,7 @@ pub enum SamplingError {
         allowed: String,
     },
     /// A slice whose length must match another one (or a grid) does not.
+    #[error("{field} has length {len}, out of range (allowed: exactly {expected}, the length of {reference})")]
     LengthMismatch {
         /// Name of the slice with the wrong length.
         field: &'static str,
@@ -53,49 +55,10 @@ pub enum SamplingError {
     },
 }
 
-impl fmt::Display for SamplingError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            SamplingError::OutOfRange {
-                field,
-                value,
-                allowed,
-            } => write!(f, "{field} = {value} is out of range (allowed: {allowed})"),
-            SamplingError::ElementOutOfRange {
-                field,
-                index,
-                component,
-                value,
-                allowed,
-            } => match component {
-                Some(c) => write!(
-                    f,
-                    "{field}[{index}][{c}] = {value} is out of range (allowed: {allowed})"
-                ),
-                None => write!(
-                    f,
-                    "{field}[{index}] = {value} is out of range (allowed: {allowed})"
-                ),
-            },
-            SamplingError::CountOutOfRange {
-                field,
-                value,
-                allowed,
-            } => write!(f, "{field} = {value} is out of range (allowed: {allowed})"),
-            SamplingError::LengthMismatch {
-                field,
-                len,
-                expected,
-                reference,
-            } => write!(
-                f,
-                "{field} has length {len}, out of range (allowed: exactly {expected}, the length of {reference})"
-            ),
-        }
-    }
+/// `[c]` for the component of a vector element, nothing for a scalar one.
+fn component_suffix(component: Option<usize>) -> String {
+    component.map(|c| format!("[{c}]")).unwrap_or_default()
 }
-
-impl std::error::Error for SamplingError {}
 
 /// Shorthand for results of this crate.
 pub type Result<T> = std::result::Result<T, SamplingError>;

@@ -16,7 +16,6 @@
 //! `"unit"` of every column, see [`crate::tables`]) survives a round trip through
 //! [`read_parquet`].
 
-use std::fmt;
 use std::fs::{self, File};
 use std::io::{self, Write};
 use std::path::{Path, PathBuf};
@@ -49,41 +48,36 @@ impl FileOp {
 }
 
 /// The underlying cause of a [`FileError`].
-#[derive(Debug)]
+#[derive(Debug, thiserror::Error)]
 pub enum FileErrorKind {
     /// An I/O error.
-    Io(io::Error),
+    #[error(transparent)]
+    Io(#[from] io::Error),
     /// A Parquet encoding or decoding error.
-    Parquet(ParquetError),
+    #[error(transparent)]
+    Parquet(#[from] ParquetError),
     /// An Arrow error (decoding record batches).
-    Arrow(ArrowError),
+    #[error(transparent)]
+    Arrow(#[from] ArrowError),
     /// A JSON serialisation error.
-    Json(serde_json::Error),
+    #[error(transparent)]
+    Json(#[from] serde_json::Error),
     /// The input cannot be written as asked (e.g. a path without a file name, or a batch whose
     /// schema differs from the file's).
+    #[error("{0}")]
     Invalid(String),
-}
-
-impl fmt::Display for FileErrorKind {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            FileErrorKind::Io(e) => write!(f, "{e}"),
-            FileErrorKind::Parquet(e) => write!(f, "{e}"),
-            FileErrorKind::Arrow(e) => write!(f, "{e}"),
-            FileErrorKind::Json(e) => write!(f, "{e}"),
-            FileErrorKind::Invalid(m) => f.write_str(m),
-        }
-    }
 }
 
 /// A failed file operation: which file, which operation, which step, and why.
 ///
 /// Displays as `cannot write out/crossings.parquet: <step>: <cause>`.
-#[derive(Debug)]
+#[derive(Debug, thiserror::Error)]
+#[error("cannot {} {}: {}{kind}", op.verb(), path.display(), step.as_ref().map(|s| format!("{s}: ")).unwrap_or_default())]
 pub struct FileError {
     path: PathBuf,
     op: FileOp,
     step: Option<String>,
+    #[source]
     kind: FileErrorKind,
 }
 
@@ -110,44 +104,6 @@ impl FileError {
     /// The underlying cause.
     pub fn kind(&self) -> &FileErrorKind {
         &self.kind
-    }
-}
-
-impl fmt::Display for FileError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "cannot {} {}: ", self.op.verb(), self.path.display())?;
-        if let Some(step) = &self.step {
-            write!(f, "{step}: ")?;
-        }
-        write!(f, "{}", self.kind)
-    }
-}
-
-impl std::error::Error for FileError {
-    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
-        match &self.kind {
-            FileErrorKind::Io(e) => Some(e),
-            FileErrorKind::Parquet(e) => Some(e),
-            FileErrorKind::Arrow(e) => Some(e),
-            FileErrorKind::Json(e) => Some(e),
-            FileErrorKind::Invalid(_) => None,
-        }
-    }
-}
-
-impl From<io::Error> for FileErrorKind {
-    fn from(e: io::Error) -> Self {
-        FileErrorKind::Io(e)
-    }
-}
-impl From<ParquetError> for FileErrorKind {
-    fn from(e: ParquetError) -> Self {
-        FileErrorKind::Parquet(e)
-    }
-}
-impl From<ArrowError> for FileErrorKind {
-    fn from(e: ArrowError) -> Self {
-        FileErrorKind::Arrow(e)
     }
 }
 

@@ -12,16 +12,9 @@ use std::f64::consts::PI;
 use std::path::Path;
 
 /// A scene-file error: one line naming the field, the value and the allowed range.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{0}")]
 pub struct SceneError(pub String);
-
-impl std::fmt::Display for SceneError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(&self.0)
-    }
-}
-
-impl std::error::Error for SceneError {}
 
 impl From<dem_core::DemError> for SceneError {
     fn from(e: dem_core::DemError) -> Self {

@@ -290,25 +290,18 @@ fn never() -> f64 {
 }
 
 /// A run error: bad input (exit code 2) or a failure while running.
-#[derive(Debug)]
+#[derive(Debug, thiserror::Error)]
 pub enum RunError {
     /// Invalid scene or options.
+    #[error("{0}")]
     Input(String),
     /// Something failed while running or writing.
+    #[error("{0}")]
     Failed(String),
     /// Stopped on request (the checkpoint of that moment is written).
+    #[error("{0}")]
     Interrupted(String),
 }
-
-impl std::fmt::Display for RunError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            RunError::Input(s) | RunError::Failed(s) | RunError::Interrupted(s) => f.write_str(s),
-        }
-    }
-}
-
-impl std::error::Error for RunError {}
 
 impl From<SceneError> for RunError {
     fn from(e: SceneError) -> Self {
