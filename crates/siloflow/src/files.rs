@@ -1,22 +1,19 @@
 //! Output files that are never half-written.
 //!
-//! Every writer here follows the same discipline: the content goes to a temporary file in the
-//! *same directory* as the target, named `.<file name>.tmp-<pid>`; the temporary file is flushed
-//! and `sync_all`ed, then `rename`d onto the final name. On POSIX the rename is atomic, so a reader
-//! (or a `--resume` after a crash) sees either the previous complete file or the new complete file
-//! under the final name — never a truncated one. On any failure the temporary file is removed
-//! (best effort) and the error, naming the path and the operation, is returned; nothing here
-//! panics on an I/O error. After the rename the directory itself is synced where the platform
-//! allows it (best effort), so the new name survives a power loss too.
-//!
-//! Two writers targeting the *same* final path from the same process at the same time are not
-//! supported (they would share the temporary name); distinct paths are independent.
+//! Every writer here follows the same discipline: the content goes to a uniquely named temporary
+//! file in the *same directory* as the target (`.<file name>.<random>.tmp`, made by the `tempfile`
+//! crate); the temporary file is flushed and `sync_all`ed, then renamed onto the final name. On
+//! POSIX the rename is atomic, so a reader (or a `--resume` after a crash) sees either the previous
+//! complete file or the new complete file under the final name — never a truncated one. On any
+//! failure the temporary file is removed and the error, naming the path and the operation, is
+//! returned; nothing here panics on an I/O error. After the rename the directory itself is synced
+//! where the platform allows it (best effort), so the new name survives a power loss too.
 //!
 //! Parquet files use Snappy compression and embed the Arrow schema, so field metadata (the
 //! `"unit"` of every column, see [`crate::tables`]) survives a round trip through
 //! [`read_parquet`].
 
-use std::fs::{self, File};
+use std::fs::File;
 use std::io::{self, Write};
 use std::path::{Path, PathBuf};
 
@@ -107,38 +104,15 @@ impl FileError {
     }
 }
 
-/// The temporary file used while writing `path`: `.<file name>.tmp-<pid>` in the same directory.
-pub fn temp_path(path: &Path) -> Option<PathBuf> {
-    let name = path.file_name()?;
-    let mut tmp_name = std::ffi::OsString::from(".");
-    tmp_name.push(name);
-    tmp_name.push(format!(".tmp-{}", std::process::id()));
-    Some(path.with_file_name(tmp_name))
-}
-
-/// Removes the temporary file on drop unless disarmed (so early returns and panics clean up).
-struct TempGuard {
-    path: PathBuf,
-    armed: bool,
-}
-
-impl Drop for TempGuard {
-    fn drop(&mut self) {
-        if self.armed {
-            let _ = fs::remove_file(&self.path);
-        }
-    }
-}
-
-/// Writes `path` atomically: `fill` writes the content into the temporary file, which is then
-/// synced and renamed onto `path`.
+/// Writes `path` atomically: `fill` writes the content into a temporary file next to it, which is
+/// then synced and renamed onto `path` (removed instead on any failure).
 fn write_atomic_with<F>(path: &Path, fill: F) -> Result<(), FileError>
 where
     F: FnOnce(&mut File) -> Result<(), FileErrorKind>,
 {
     let err =
         |step: String, kind: FileErrorKind| FileError::new(path, FileOp::Write, Some(step), kind);
-    let tmp = temp_path(path).ok_or_else(|| {
+    let name = path.file_name().ok_or_else(|| {
         FileError::new(
             path,
             FileOp::Write,
@@ -146,27 +120,26 @@ where
             FileErrorKind::Invalid("the path has no file name".into()),
         )
     })?;
-    let mut file = File::create(&tmp).map_err(|e| {
-        err(
-            format!("creating temporary file {}", tmp.display()),
-            e.into(),
-        )
-    })?;
-    let mut guard = TempGuard {
-        path: tmp.clone(),
-        armed: true,
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
     };
-    fill(&mut file).map_err(|k| err(format!("writing temporary file {}", tmp.display()), k))?;
-    file.flush().and_then(|()| file.sync_all()).map_err(|e| {
-        err(
-            format!("syncing temporary file {}", tmp.display()),
-            e.into(),
-        )
-    })?;
-    drop(file);
-    fs::rename(&tmp, path)
-        .map_err(|e| err(format!("renaming {} onto it", tmp.display()), e.into()))?;
-    guard.armed = false;
+    let mut prefix = std::ffi::OsString::from(".");
+    prefix.push(name);
+    prefix.push(".");
+    let mut tmp = tempfile::Builder::new()
+        .prefix(&prefix)
+        .suffix(".tmp")
+        .tempfile_in(dir)
+        .map_err(|e| err("creating a temporary file".into(), e.into()))?;
+    let shown = tmp.path().display().to_string();
+    fill(tmp.as_file_mut()).map_err(|k| err(format!("writing temporary file {shown}"), k))?;
+    let file = tmp.as_file_mut();
+    file.flush()
+        .and_then(|()| file.sync_all())
+        .map_err(|e| err(format!("syncing temporary file {shown}"), e.into()))?;
+    tmp.persist(path)
+        .map_err(|e| err(format!("renaming {shown} onto it"), e.error.into()))?;
     sync_parent_dir(path);
     Ok(())
 }
@@ -276,42 +249,30 @@ mod tests {
     use super::*;
     use crate::tables::{self, tests as t};
     use arrow::compute::concat_batches;
-    use std::sync::atomic::{AtomicUsize, Ordering};
+    use std::fs;
 
-    /// A fresh, uniquely named directory under the system temp dir, removed on drop.
-    struct TempDir(PathBuf);
+    /// A fresh, uniquely named directory, removed on drop.
+    struct TempDir(tempfile::TempDir);
 
     impl TempDir {
         fn new(tag: &str) -> Self {
-            static N: AtomicUsize = AtomicUsize::new(0);
-            let nanos = std::time::SystemTime::now()
-                .duration_since(std::time::UNIX_EPOCH)
-                .map(|d| d.as_nanos())
-                .unwrap_or(0);
-            let dir = std::env::temp_dir().join(format!(
-                "siloflow-files-{tag}-{}-{}-{nanos}",
-                std::process::id(),
-                N.fetch_add(1, Ordering::Relaxed)
-            ));
-            fs::create_dir_all(&dir).unwrap();
-            TempDir(dir)
+            TempDir(
+                tempfile::Builder::new()
+                    .prefix(&format!("siloflow-files-{tag}-"))
+                    .tempdir()
+                    .unwrap(),
+            )
         }
         fn path(&self) -> &Path {
-            &self.0
+            self.0.path()
         }
         fn entries(&self) -> Vec<String> {
-            let mut v: Vec<String> = fs::read_dir(&self.0)
+            let mut v: Vec<String> = fs::read_dir(self.path())
                 .unwrap()
                 .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
                 .collect();
             v.sort();
             v
-        }
-    }
-
-    impl Drop for TempDir {
-        fn drop(&mut self) {
-            let _ = fs::remove_dir_all(&self.0);
         }
     }
 
@@ -498,7 +459,7 @@ mod tests {
         })
         .unwrap_err();
         assert!(e.to_string().contains("simulated failure"), "{e}");
-        assert!(e.to_string().contains(".ckpt.bin.tmp-"), "{e}");
+        assert!(e.to_string().contains("/.ckpt.bin."), "{e}");
         assert!(dir.entries().is_empty());
     }
 
@@ -542,15 +503,5 @@ mod tests {
             vec!["run.json".to_string(), "state.ckpt".to_string()]
         );
         assert!(write_bytes_atomic(Path::new("/"), b"x").is_err());
-    }
-
-    #[test]
-    fn temp_name() {
-        let p = temp_path(Path::new("out/crossings.parquet")).unwrap();
-        assert_eq!(
-            p,
-            PathBuf::from(format!("out/.crossings.parquet.tmp-{}", std::process::id()))
-        );
-        assert!(temp_path(Path::new("/")).is_none());
     }
 }
