@@ -710,88 +710,198 @@ pub struct WallList {
     /// Force the wall applied on each entry at the last evaluation (zero when apart, except in
     /// the closing step after a release), N: what [`crate::Simulation::contacts`] reports.
     pub applied: Vec<Vec3>,
+    /// r_i n × F_t of each entry at the last evaluation (subtracted from the particle's torque;
+    /// empty without friction), N m.
+    pub applied_torque: Vec<Vec3>,
 }
 
-/// Adds the contact forces of one wall to the particles it lists. `dv`, `dw`: the half kicks of
-/// the previous evaluation ([`Scratch::half_kicks`]); `resolve` as in [`PairInputs`].
+/// Read-only inputs of a wall pass.
+pub(crate) struct WallInputs<'a> {
+    pub pos: &'a [Vec3],
+    pub vel: &'a [Vec3],
+    pub omega: &'a [Vec3],
+    pub radius: &'a [f64],
+    pub law: &'a ContactLaw,
+    pub dt: f64,
+    /// The half kicks of the previous evaluation ([`Scratch::half_kicks`]).
+    pub kicks: (&'a [Vec3], &'a [Vec3]),
+    /// As in [`PairInputs`].
+    pub resolve: bool,
+}
+
+/// Wall entries per parallel task.
+const WALL_CHUNK: usize = 256;
+
+/// Adds the contact forces of one wall to the particles it lists: each entry's force (and
+/// torque) is evaluated on its own, in parallel when `parallel`, and then added to its particle in
+/// entry order, so the sums are the same for any thread count (a particle appears at most once in
+/// a wall's list).
 ///
 /// A listed particle apart from the wall gets the closing step of the normal law when it
 /// overlapped the wall before the drift, δ_{n−1} = δ_n + (v·n)Δt > 0 (exact for a plane and the
 /// plate's faces, to O(v_t²Δt²/R) on the cylinder and the rim): like the opening, the decision
 /// reads the state only.
-#[allow(clippy::too_many_arguments)]
 pub(crate) fn wall_pass<const FRICTION: bool>(
     wall: &Wall,
     wl: &mut WallList,
-    pos: &[Vec3],
-    vel: &[Vec3],
-    omega: &[Vec3],
-    radius: &[f64],
+    inp: &WallInputs<'_>,
     force: &mut [Vec3],
     torque: &mut [Vec3],
-    law: &ContactLaw,
-    dt: f64,
-    (dv, dw): (&[Vec3], &[Vec3]),
-    resolve: bool,
+    parallel: bool,
 ) {
-    let sided = !wl.side.is_empty();
+    let m = wl.particle.len();
     wl.applied.clear();
-    wl.applied.resize(wl.particle.len(), Vec3::zeros());
-    for e in 0..wl.particle.len() {
-        let i = wl.particle[e] as usize;
-        let ri = radius[i];
-        let (dist, n) = if sided {
-            let (dist, n, side) = wall.contact(&pos[i], wl.side[e]);
-            wl.side[e] = if dist < ri { side } else { 0 };
-            (dist, n)
-        } else {
-            wall.distance(&pos[i])
-        };
-        if dist >= ri {
-            if FRICTION && wl.hist[e] != Vec3::zeros() {
-                wl.hist[e] = Vec3::zeros();
+    wl.applied.resize(m, Vec3::zeros());
+    wl.applied_torque.clear();
+    if FRICTION {
+        wl.applied_torque.resize(m, Vec3::zeros());
+    }
+    let sided = !wl.side.is_empty();
+    let run = |particle: &[u32],
+               gamma: &[f64],
+               side: &mut [i8],
+               hist: &mut [Vec3],
+               applied: &mut [Vec3],
+               applied_torque: &mut [Vec3]| {
+        for k in 0..particle.len() {
+            let side = if sided { Some(&mut side[k]) } else { None };
+            let hist = if FRICTION { Some(&mut hist[k]) } else { None };
+            let (f, t) =
+                wall_entry::<FRICTION>(wall, particle[k] as usize, gamma[k], side, hist, inp);
+            applied[k] = f;
+            if FRICTION {
+                applied_torque[k] = t;
             }
-            if resolve {
-                let delta = ri - dist;
-                let delta_prev = delta + vel[i].dot(&n) * dt;
-                if delta_prev > 0.0 {
-                    let vn_hat = (vel[i] + dv[i]).dot(&n);
-                    let w = contact::normal::closing_weight(delta, delta_prev);
-                    let f = n * contact::normal::closing(law, vn_hat, wl.gamma[e], w);
-                    wl.applied[e] = f;
-                    force[i] += f;
-                }
-            }
-            continue;
         }
-        let mut vrel = vel[i];
-        let mut vrel_hat = vel[i] + dv[i];
+    };
+    let WallList {
+        particle,
+        gamma,
+        hist,
+        side,
+        applied,
+        applied_torque,
+    } = wl;
+    if parallel && m > WALL_CHUNK {
+        let bounds: Vec<usize> = (0..m)
+            .step_by(WALL_CHUNK)
+            .chain(std::iter::once(m))
+            .collect();
+        let side_b: &[usize] = if sided { &bounds } else { &[0, 0] };
+        let fric_b: &[usize] = if FRICTION { &bounds } else { &[0, 0] };
+        let mut sides = split_at_bounds(&mut side[..], side_b).into_iter();
+        let mut hists = split_at_bounds(&mut hist[..], fric_b).into_iter();
+        let mut torques = split_at_bounds(&mut applied_torque[..], fric_b).into_iter();
+        let tasks: Vec<_> = split_at_bounds(&mut applied[..], &bounds)
+            .into_iter()
+            .enumerate()
+            .map(|(c, a)| {
+                (
+                    &particle[bounds[c]..bounds[c + 1]],
+                    &gamma[bounds[c]..bounds[c + 1]],
+                    if sided {
+                        sides.next().unwrap()
+                    } else {
+                        &mut [][..]
+                    },
+                    if FRICTION {
+                        hists.next().unwrap()
+                    } else {
+                        &mut [][..]
+                    },
+                    a,
+                    if FRICTION {
+                        torques.next().unwrap()
+                    } else {
+                        &mut [][..]
+                    },
+                )
+            })
+            .collect();
+        tasks
+            .into_par_iter()
+            .for_each(|(p, g, s, h, a, t)| run(p, g, s, h, a, t));
+    } else {
+        run(particle, gamma, side, hist, applied, applied_torque);
+    }
+    for (e, &pi) in particle.iter().enumerate() {
+        let i = pi as usize;
+        force[i] += applied[e];
         if FRICTION {
-            vrel -= (omega[i] * ri).cross(&n);
-            vrel_hat -= ((omega[i] + dw[i]) * ri).cross(&n);
-        }
-        let mut h: V3<f64> = if FRICTION {
-            wl.hist[e].into()
-        } else {
-            V3::zero()
-        };
-        let out = contact::evaluate::<f64, FRICTION>(
-            law,
-            &n.into(),
-            ri - dist,
-            &vrel.into(),
-            &vrel_hat.into(),
-            wl.gamma[e],
-            &mut h,
-            dt,
-            resolve,
-        );
-        let f = Vec3::from(out.force);
-        wl.applied[e] = f;
-        force[i] += f;
-        if FRICTION {
-            wl.hist[e] = h.into();
-            torque[i] -= Vec3::from(out.n_cross_ft) * ri;
+            torque[i] -= applied_torque[e];
         }
     }
+}
+
+/// The force on one listed particle `i` from the wall (N) and, with friction, r_i n × F_t (N m,
+/// subtracted from its torque), updating the entry's face `side` (two-sided walls) and history.
+#[inline]
+fn wall_entry<const FRICTION: bool>(
+    wall: &Wall,
+    i: usize,
+    gamma: f64,
+    side: Option<&mut i8>,
+    hist: Option<&mut Vec3>,
+    inp: &WallInputs<'_>,
+) -> (Vec3, Vec3) {
+    let (pos, vel, omega, law, dt) = (inp.pos, inp.vel, inp.omega, inp.law, inp.dt);
+    let (dv, dw) = inp.kicks;
+    let ri = inp.radius[i];
+    let (dist, n) = match side {
+        Some(s) => {
+            let (dist, n, face) = wall.contact(&pos[i], *s);
+            *s = if dist < ri { face } else { 0 };
+            (dist, n)
+        }
+        None => wall.distance(&pos[i]),
+    };
+    if dist >= ri {
+        if let Some(h) = hist {
+            if *h != Vec3::zeros() {
+                *h = Vec3::zeros();
+            }
+        }
+        if inp.resolve {
+            let delta = ri - dist;
+            let delta_prev = delta + vel[i].dot(&n) * dt;
+            if delta_prev > 0.0 {
+                let vn_hat = (vel[i] + dv[i]).dot(&n);
+                let w = contact::normal::closing_weight(delta, delta_prev);
+                return (
+                    n * contact::normal::closing(law, vn_hat, gamma, w),
+                    Vec3::zeros(),
+                );
+            }
+        }
+        return (Vec3::zeros(), Vec3::zeros());
+    }
+    let mut vrel = vel[i];
+    let mut vrel_hat = vel[i] + dv[i];
+    if FRICTION {
+        vrel -= (omega[i] * ri).cross(&n);
+        vrel_hat -= ((omega[i] + dw[i]) * ri).cross(&n);
+    }
+    let mut h: V3<f64> = match &hist {
+        Some(h) if FRICTION => (**h).into(),
+        _ => V3::zero(),
+    };
+    let out = contact::evaluate::<f64, FRICTION>(
+        law,
+        &n.into(),
+        ri - dist,
+        &vrel.into(),
+        &vrel_hat.into(),
+        gamma,
+        &mut h,
+        dt,
+        inp.resolve,
+    );
+    let mut t = Vec3::zeros();
+    if FRICTION {
+        if let Some(hs) = hist {
+            *hs = h.into();
+        }
+        t = Vec3::from(out.n_cross_ft) * ri;
+    }
+    (Vec3::from(out.force), t)
 }

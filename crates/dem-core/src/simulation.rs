@@ -19,7 +19,7 @@
 //! stops with [`DemError::NonFinite`]; [`Simulation::health`] gives a driver the numbers to watch.
 
 use crate::error::{check_range, DemError, Result};
-use crate::forces::{self, PairGamma, PairInputs, PairOutputs, Scratch, WallList};
+use crate::forces::{self, PairGamma, PairInputs, PairOutputs, Scratch, WallInputs, WallList};
 use crate::history;
 use crate::material::{
     check_tangential_time_step, check_time_step, reduced_mass, ContactLaw, ContactTimes, Material,
@@ -952,6 +952,9 @@ impl Simulation {
                     if !wl.applied.is_empty() {
                         wl.applied.remove(e);
                     }
+                    if !wl.applied_torque.is_empty() {
+                        wl.applied_torque.remove(e);
+                    }
                     if !wl.hist.is_empty() {
                         wl.hist.remove(e);
                     }
@@ -1248,20 +1251,24 @@ impl Simulation {
         };
         forces::pairs::<F>(&inp, out, &mut self.scratch, &self.bounds, self.threads > 1);
         timing::lap(clock, &mut self.timings.pairs_s);
+        let winp = WallInputs {
+            pos: &p.pos,
+            vel: &p.vel,
+            omega: &p.omega,
+            radius: &p.radius,
+            law: &self.law,
+            dt: self.cfg.dt,
+            kicks: self.scratch.half_kicks(),
+            resolve: after_drift,
+        };
         for (wall, wl) in self.cfg.walls.iter().zip(self.wall_lists.iter_mut()) {
             forces::wall_pass::<F>(
                 wall,
                 wl,
-                &p.pos,
-                &p.vel,
-                &p.omega,
-                &p.radius,
+                &winp,
                 &mut p.force,
                 &mut p.torque,
-                &self.law,
-                self.cfg.dt,
-                self.scratch.half_kicks(),
-                after_drift,
+                self.threads > 1,
             );
         }
         timing::lap(clock, &mut self.timings.walls_s);
@@ -1358,6 +1365,7 @@ impl Simulation {
             wl.gamma.clear();
             wl.side.clear();
             wl.applied.clear();
+            wl.applied_torque.clear();
             let two_sided = wall.is_two_sided();
             for i in 0..p.len() {
                 let side = if sides.is_empty() {
@@ -1534,7 +1542,14 @@ impl Simulation {
         let walls: usize = self
             .wall_lists
             .iter()
-            .map(|w| b(&w.particle) + b(&w.gamma) + b(&w.hist) + b(&w.side) + b(&w.applied))
+            .map(|w| {
+                b(&w.particle)
+                    + b(&w.gamma)
+                    + b(&w.hist)
+                    + b(&w.side)
+                    + b(&w.applied)
+                    + b(&w.applied_torque)
+            })
             .sum();
         let s = &self.scratch;
         particles + list + walls + s.bytes()

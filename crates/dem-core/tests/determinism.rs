@@ -98,3 +98,47 @@ fn frictionless_parallel_is_identical_too() {
     two.step(2000).unwrap();
     assert_identical(&one, &two);
 }
+
+/// A bed of 900 spheres landing on a plane: the plane lists all of them (they stay within the
+/// skin of it), more than the 256 entries of one parallel piece, and the result must still be
+/// that of one thread.
+#[test]
+fn a_long_wall_list_in_parallel_is_identical_too() {
+    let bed = |threads: usize| {
+        let mut cfg = SceneConfig::new(material(0.5, 0.5, false), 1e-6);
+        cfg.walls
+            .push(Wall::plane(Vec3::zeros(), Vec3::z()).unwrap());
+        let mut sim = Simulation::new(cfg, threads).unwrap();
+        let a = 2.05 * R;
+        let mut init = Vec::new();
+        for ix in 0..30 {
+            for iy in 0..30 {
+                let k = (ix * 30 + iy) as f64;
+                init.push(ParticleInit {
+                    velocity: Vec3::new(0.1 * (k * 0.37).sin(), 0.1 * (k * 0.71).cos(), -0.05),
+                    angular_velocity: Vec3::new(0.0, 20.0 * (k * 0.13).sin(), 0.0),
+                    ..ParticleInit::at_rest(Vec3::new(ix as f64 * a, iy as f64 * a, R), R)
+                });
+            }
+        }
+        sim.add_particles(&init).unwrap();
+        sim
+    };
+    let (mut one, mut two) = (bed(1), bed(2));
+    // The first impacts, step by step (the contacts last ~77 steps), then the bounces.
+    let mut most = 0;
+    for _ in 0..200 {
+        one.step(1).unwrap();
+        two.step(1).unwrap();
+        most = most.max(one.contacts().iter().filter(|c| c.j == -1).count());
+    }
+    assert!(
+        most > 600,
+        "at most {most} spheres touched the plane at once"
+    );
+    one.step(1300).unwrap();
+    two.step(1300).unwrap();
+    let top = one.particles().pos.iter().map(|x| x.z).fold(0.0, f64::max);
+    assert!(top < 1.1 * R, "a sphere left the plane's list (z = {top})");
+    assert_identical(&one, &two);
+}
