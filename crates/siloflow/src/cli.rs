@@ -1,6 +1,6 @@
-//! The `siloflow` command line (`run`, `check`, `demo`, and the names of the Python-only
-//! commands), as a function of its arguments so that the binary and the Python package's console
-//! command share one parser, one set of messages and one set of exit codes.
+//! The `siloflow` command line (`run`, `fill`, `write-data`, `check`, `demo`, and the names of
+//! the Python-only commands), as a function of its arguments so that the binary and the Python
+//! package's console command share one parser, one set of messages and one set of exit codes.
 //!
 //! Exit codes: 0 success, 1 a failure while running, 2 invalid input or usage (a one-line
 //! reason first; also a scene that needs more memory than the machine has, [`crate::memory`]),
@@ -44,6 +44,10 @@ enum Command {
         /// Open the outlet on the settled state that `siloflow fill` wrote into this directory.
         #[arg(long, value_name = "DIR", conflicts_with = "resume")]
         from: Option<PathBuf>,
+        /// Fill from the spheres of this LAMMPS data file (atom style sphere, SI units) instead
+        /// of the granular gas.
+        #[arg(long, value_name = "FILE", conflicts_with_all = ["resume", "from"])]
+        initial_data: Option<PathBuf>,
         /// Worker threads (default: the scene's run.threads).
         #[arg(long)]
         threads: Option<usize>,
@@ -68,6 +72,10 @@ enum Command {
         /// Continue the fill checkpointed in this directory.
         #[arg(long, value_name = "DIR", conflicts_with = "scene")]
         resume: Option<PathBuf>,
+        /// Fill from the spheres of this LAMMPS data file (atom style sphere, SI units) instead
+        /// of the granular gas.
+        #[arg(long, value_name = "FILE", conflicts_with = "resume")]
+        initial_data: Option<PathBuf>,
         /// Worker threads (default: the scene's run.threads).
         #[arg(long)]
         threads: Option<usize>,
@@ -81,6 +89,15 @@ enum Command {
         /// than this machine's.
         #[arg(long, value_name = "BYTES_OR_GB")]
         memory: Option<String>,
+    },
+    /// Write the latest state of a run or fill directory (its checkpoint, or its settled state)
+    /// as a LAMMPS data file: atom style sphere, SI units, with velocities.
+    WriteData {
+        /// Run or fill directory.
+        dir: PathBuf,
+        /// Data file to write (default: DIR/state.data).
+        #[arg(long, value_name = "FILE")]
+        out: Option<PathBuf>,
     },
     /// Validate a scene and print its derived quantities and the memory it needs.
     Check {
@@ -277,12 +294,18 @@ where
         }
     };
     let result = match cli.command {
-        Command::Fill { scene, out, resume, threads, until, quiet, memory } => (|| {
+        Command::Fill { scene, out, resume, initial_data, threads, until, quiet, memory } => (|| {
             let limit = memory_limit(memory.as_deref())?;
             let (scene, out, resume) = scene_and_out("fill", scene, out, resume, until)?;
             crate::memory::check(&scene, true, threads.unwrap_or(scene.run.threads), limit)?;
             let opts = RunOptions { out: out.clone(), threads, until, progress: !quiet, interrupt };
-            let summary = crate::run::fill(&scene, &opts, resume)?;
+            let summary = match &initial_data {
+                Some(f) => {
+                    let spheres = crate::lammps::read_data(f).map_err(RunError::Input)?;
+                    crate::run::start_from_spheres(&scene, &opts, true, &spheres)?
+                }
+                None => crate::run::fill(&scene, &opts, resume)?,
+            };
             let r = &summary["report"];
             let num = |k: &str| r[k].as_f64().unwrap_or(f64::NAN);
             println!(
@@ -306,14 +329,18 @@ where
             }
             Ok(())
         })(),
-        Command::Run { scene, out, resume, from, threads, until, quiet, memory } => (|| {
+        Command::Run { scene, out, resume, from, initial_data, threads, until, quiet, memory } => (|| {
             let limit = memory_limit(memory.as_deref())?;
             let (scene, out, resume) = scene_and_out("run", scene, out, resume, until)?;
             crate::memory::check(&scene, false, threads.unwrap_or(scene.run.threads), limit)?;
             let opts = RunOptions { out: out.clone(), threads, until, progress: !quiet, interrupt };
-            let summary = match &from {
-                Some(dir) => crate::run::run_from(&scene, &opts, dir)?,
-                None => crate::run::run(&scene, &opts, resume)?,
+            let summary = match (&from, &initial_data) {
+                (Some(dir), _) => crate::run::run_from(&scene, &opts, dir)?,
+                (None, Some(f)) => {
+                    let spheres = crate::lammps::read_data(f).map_err(RunError::Input)?;
+                    crate::run::start_from_spheres(&scene, &opts, false, &spheres)?
+                }
+                (None, None) => crate::run::run(&scene, &opts, resume)?,
             };
             let r = &summary["results"];
             let f = |k: &str| r[k].as_f64().unwrap_or(f64::NAN);
@@ -335,6 +362,25 @@ where
                     out.display()
                 )));
             }
+            Ok(())
+        })(),
+        Command::WriteData { dir, out } => (|| {
+            let (spheres, from, scene) = crate::run::latest_spheres(&dir)?;
+            let out = out.unwrap_or_else(|| dir.join("state.data"));
+            let rc = scene.container.radius;
+            let title = format!(
+                "siloflow state of {} ({}), atom style sphere, units si",
+                dir.display(),
+                from.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default()
+            );
+            crate::lammps::write_data(
+                &out,
+                &spheres,
+                dem_core::Vec3::new(-rc, -rc, 0.0),
+                dem_core::Vec3::new(rc, rc, 0.0),
+                &title,
+            )?;
+            println!("{} spheres written to {}", spheres.len(), out.display());
             Ok(())
         })(),
         Command::Check { scene, memory } => check(&scene, memory.as_deref()),

@@ -7,6 +7,7 @@ pub mod cli;
 pub mod demo;
 pub mod files;
 pub mod guard;
+pub mod lammps;
 pub mod memory;
 pub mod rng;
 pub mod run;

@@ -239,3 +239,83 @@ fn ctrl_c_checkpoints_a_run_that_resumes() {
     assert!(t_resumed > t_stop + 0.009, "{t_stop} -> {t_resumed}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// A fill's state goes out as a LAMMPS data file and comes back in as the start of another fill;
+/// a data file that is not the scene's is refused with a one-line reason.
+#[test]
+fn lammps_data_out_and_back_in() {
+    let dir = std::env::temp_dir().join(format!("siloflow-cli-lammps-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let (a, b) = (dir.join("a"), dir.join("b"));
+    let (a_s, b_s) = (a.to_str().unwrap(), b.to_str().unwrap());
+    let tiny = scene("tiny_R04.toml");
+    let (code, _, err) = siloflow(&["fill", &tiny, "--out", a_s, "--quiet"]);
+    assert_eq!(code, 0, "{err}");
+    let (code, out, err) = siloflow(&["write-data", a_s]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.starts_with("1500 spheres written to"), "{out}");
+    let data = a.join("state.data");
+    let spheres = siloflow::lammps::read_data(&data).unwrap();
+    // The settled positions, bit for bit (17 significant digits in the file).
+    let settled = siloflow::files::read_parquet(&a.join("settled.parquet")).unwrap();
+    let col = |name: &str| -> Vec<f64> {
+        settled
+            .iter()
+            .flat_map(|b| {
+                let c = b.column_by_name(name).unwrap();
+                let c = c
+                    .as_any()
+                    .downcast_ref::<arrow::array::Float64Array>()
+                    .unwrap();
+                c.values().to_vec()
+            })
+            .collect()
+    };
+    let (z, vz) = (col("z"), col("vz"));
+    let mut zs: Vec<u64> = z.iter().map(|v| v.to_bits()).collect();
+    let mut zd: Vec<u64> = spheres.iter().map(|s| s.position.z.to_bits()).collect();
+    zs.sort_unstable();
+    zd.sort_unstable();
+    assert_eq!(zs, zd);
+    assert_eq!(vz.len(), spheres.len());
+    let (code, out, err) = siloflow(&[
+        "fill",
+        &tiny,
+        "--out",
+        b_s,
+        "--initial-data",
+        data.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.starts_with("settled:"), "{out}");
+    // The wrong number of spheres: exit 2, one line naming the field.
+    // (The last atom and the Velocities section dropped: the spheres then start at rest.)
+    let text = std::fs::read_to_string(&data).unwrap();
+    let mut lines: Vec<&str> = text.lines().collect();
+    lines.truncate(
+        lines
+            .iter()
+            .position(|l| l.starts_with("Velocities"))
+            .unwrap()
+            - 2,
+    );
+    let short = lines.join("\n").replace("1500 atoms", "1499 atoms");
+    let bad = dir.join("short.data");
+    std::fs::write(&bad, short).unwrap();
+    let c = dir.join("c");
+    let (code, _, err) = siloflow(&[
+        "fill",
+        &tiny,
+        "--out",
+        c.to_str().unwrap(),
+        "--initial-data",
+        bad.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("invalid initial state: 1499 spheres, allowed exactly particles.count = 1500"),
+        "{err}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -35,10 +35,11 @@ pub use observer::step_crossings;
 
 use crate::files;
 use crate::guard::{GuardState, Verdict};
+use crate::lammps::DataSphere;
 use crate::rng::Rng;
 use crate::scene::{FillStage, Scene, SceneError};
 use crate::tables::{self, ParticleColumns};
-use dem_core::{EngineState, SceneConfig, Simulation, StepTimings};
+use dem_core::{EngineState, ParticleInit, SceneConfig, Simulation, StepTimings, Vec3};
 use dem_sampling as ds;
 use fill::StageLog;
 use serde::{Deserialize, Serialize};
@@ -447,14 +448,108 @@ impl DriverState {
 /// Runs (or resumes) a scene — fill, opening, transient, sampling — writing the outputs into
 /// `opts.out`. Returns the summary (`run.json`).
 pub fn run(scene: &Scene, opts: &RunOptions, resume: bool) -> Result<serde_json::Value, RunError> {
-    start(scene, opts, resume, false)
+    start(scene, opts, resume, false, None)
+}
+
+/// Runs a scene like [`run`] (or fills it like [`fill`], with `fill_only`), its fill starting
+/// from `initial` instead of the granular gas: for example the spheres of a LAMMPS data file
+/// ([`crate::lammps::read_data`]). The spheres must be the scene's: `particles.count` of them,
+/// each of diameter 2 `particles.radius` and density `material.density`. The fill then settles
+/// them as it settles the gas.
+pub fn start_from_spheres(
+    scene: &Scene,
+    opts: &RunOptions,
+    fill_only: bool,
+    initial: &[DataSphere],
+) -> Result<serde_json::Value, RunError> {
+    let init = initial_spheres(scene, initial)?;
+    start(scene, opts, false, fill_only, Some(init))
+}
+
+/// The engine's particles for the spheres of a data file, in ascending atom id, after checking
+/// that they are the scene's.
+fn initial_spheres(scene: &Scene, spheres: &[DataSphere]) -> Result<Vec<ParticleInit>, RunError> {
+    let (n, r, rho) = (
+        scene.particles.count,
+        scene.particles.radius,
+        scene.material.density,
+    );
+    if spheres.len() != n {
+        return Err(RunError::Input(format!(
+            "invalid initial state: {} spheres, allowed exactly particles.count = {n}",
+            spheres.len()
+        )));
+    }
+    let close = |a: f64, b: f64| (a - b).abs() <= 1e-9 * b.abs();
+    let mut order: Vec<&DataSphere> = spheres.iter().collect();
+    order.sort_unstable_by_key(|s| s.id);
+    order
+        .into_iter()
+        .map(|s| {
+            if !close(0.5 * s.diameter, r) {
+                return Err(RunError::Input(format!(
+                    "invalid initial state: atom id {} has diameter = {} m: allowed 2 particles.radius = {} m",
+                    s.id,
+                    s.diameter,
+                    2.0 * r
+                )));
+            }
+            if !close(s.density, rho) {
+                return Err(RunError::Input(format!(
+                    "invalid initial state: atom id {} has density = {} kg/m^3: allowed material.density = {rho} kg/m^3",
+                    s.id, s.density
+                )));
+            }
+            Ok(ParticleInit {
+                velocity: s.velocity,
+                angular_velocity: s.angular_velocity,
+                ..ParticleInit::at_rest(s.position, r)
+            })
+        })
+        .collect()
+}
+
+/// The spheres of the latest state in a run or fill directory `dir` (the newer of its checkpoint
+/// and its settled state), with the density of its `scene.toml`, and the file they came from: what
+/// `siloflow write-data` writes as a LAMMPS data file.
+pub fn latest_spheres(dir: &Path) -> Result<(Vec<DataSphere>, PathBuf, Scene), RunError> {
+    let scene = Scene::from_file(&dir.join("scene.toml"))?;
+    // The newer of the two (a fill writes both at its end; a run resumed or reopened moves on).
+    let modified = |p: &Path| std::fs::metadata(p).and_then(|m| m.modified()).ok();
+    let path = [CHECKPOINT, SETTLED_STATE]
+        .iter()
+        .map(|f| dir.join(f))
+        .filter_map(|p| modified(&p).map(|t| (t, p)))
+        .max_by_key(|(t, _)| *t)
+        .map(|(_, p)| p)
+        .ok_or_else(|| {
+            RunError::Input(format!(
+                "{} holds no state ({CHECKPOINT} or {SETTLED_STATE}): is it a siloflow run or fill directory?",
+                dir.display()
+            ))
+        })?;
+    let (_, engine): (serde_json::Value, EngineState) = checkpoint::read(&path, "read")?;
+    let v3 = |a: &[f64; 3]| Vec3::new(a[0], a[1], a[2]);
+    let mut spheres: Vec<DataSphere> = (0..engine.id.len())
+        .map(|k| DataSphere {
+            id: engine.id[k] as u64 + 1,
+            kind: 1,
+            diameter: 2.0 * engine.radius[k],
+            density: scene.material.density,
+            position: v3(&engine.pos[k]),
+            velocity: v3(&engine.vel[k]),
+            angular_velocity: v3(&engine.omega[k]),
+        })
+        .collect();
+    spheres.sort_unstable_by_key(|s| s.id);
+    Ok((spheres, path, scene))
 }
 
 /// Fills and settles a scene (or resumes a fill) and writes the settled state into `opts.out`
 /// (`settled.bin`, `settled.parquet`, `fill.json`), for any number of runs to open with
 /// [`run_from`]. Returns the fill report.
 pub fn fill(scene: &Scene, opts: &RunOptions, resume: bool) -> Result<serde_json::Value, RunError> {
-    start(scene, opts, resume, true)
+    start(scene, opts, resume, true, None)
 }
 
 fn start(
@@ -462,6 +557,7 @@ fn start(
     opts: &RunOptions,
     resume: bool,
     fill_only: bool,
+    initial: Option<Vec<ParticleInit>>,
 ) -> Result<serde_json::Value, RunError> {
     let threads = opts.threads.unwrap_or(scene.run.threads);
     check_threads(threads)?;
@@ -493,7 +589,10 @@ fn start(
         files::write_bytes_atomic(&opts.out.join("scene.toml"), scene.to_toml().as_bytes())?;
         let mut st = DriverState::new(scene, fill_only);
         let mut rng = Rng::from_state(st.rng);
-        let gas = fill::granular_gas(scene, &mut rng)?;
+        let gas = match initial {
+            Some(spheres) => spheres,
+            None => fill::granular_gas(scene, &mut rng)?,
+        };
         st.rng = rng.state();
         let mut sim = Simulation::new(engine_config(scene, st.phase, None), threads)?;
         sim.add_particles(&gas)?;
