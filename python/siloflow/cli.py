@@ -1,8 +1,8 @@
 """The ``siloflow`` console command.
 
-``run``, ``check`` and ``demo`` are handed to the command-line parser inside the extension (the
-same parser, messages and exit codes as the cargo-built binary); ``report``, ``converge``,
-``export``, ``render`` and ``sweep`` are the Python-only subcommands.
+``run``, ``fill``, ``write-data``, ``check`` and ``demo`` are handed to the command-line parser
+inside the extension (the same parser, messages and exit codes as the cargo-built binary);
+``report``, ``converge``, ``export``, ``render`` and ``sweep`` are the Python-only subcommands.
 """
 
 from __future__ import annotations
