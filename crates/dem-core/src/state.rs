@@ -8,17 +8,18 @@
 //! is on, which is the same unless a sphere was pressed past the plate's mid-plane (an overlap
 //! above its radius) when the state was taken.
 //!
-//! Binary layout (little endian): magic `SILOFLOW-STATE`, format version (u32), then the fields in
-//! declaration order; vectors are a u64 length followed by their elements.
+//! Bytes ([`EngineState::to_bytes`]): the magic `SILOFLOW-STATE`, the format version (u32, little
+//! endian), then the state as MessagePack (`rmp-serde`, fields by name), the serde format of every
+//! siloflow checkpoint; every f64 is stored as its 8 bytes, so a state reads back bit for bit.
 
 use crate::error::{DemError, Result};
 use crate::simulation::BroadPhaseStats;
 
 const MAGIC: &[u8; 14] = b"SILOFLOW-STATE";
-const VERSION: u32 = 3;
+const VERSION: u32 = 4;
 
 /// Everything that evolves during a run (SI units as in [`crate::Particles`]).
-#[derive(Debug, Clone, PartialEq, Default)]
+#[derive(Debug, Clone, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct EngineState {
     /// Steps taken.
     pub steps: u64,
@@ -73,48 +74,14 @@ impl EngineState {
         }
     }
 
-    /// Serialises the state.
+    /// The state as bytes: magic, version, MessagePack (see the module documentation).
     pub fn to_bytes(&self) -> Vec<u8> {
-        let mut w = Writer(Vec::with_capacity(64 + self.id.len() * 200));
-        w.0.extend_from_slice(MAGIC);
-        w.u32(VERSION);
-        w.u64(self.steps);
-        w.f64(self.time_base);
-        w.u64(self.steps_base);
-        w.u64(self.last_sort_step);
-        w.u64(self.rebuilds);
-        w.u64(self.sorts);
-        w.u32(self.next_id);
-        w.len(self.id.len());
-        self.id.iter().for_each(|&v| w.u32(v));
-        w.u32(self.list_valid as u32);
-        w.u32(self.forces_valid as u32);
-        for a in [
-            &self.pos,
-            &self.vel,
-            &self.omega,
-            &self.force,
-            &self.torque,
-            &self.ref_pos,
-        ] {
-            w.len(a.len());
-            a.iter().for_each(|v| v.iter().for_each(|&c| w.f64(c)));
-        }
-        w.len(self.radius.len());
-        self.radius.iter().for_each(|&v| w.f64(v));
-        w.len(self.orientation.len());
-        self.orientation
-            .iter()
-            .for_each(|v| v.iter().for_each(|&c| w.f64(c)));
-        for h in [&self.pair_history, &self.wall_history] {
-            w.len(h.len());
-            for (a, b, xi) in h.iter() {
-                w.u32(*a);
-                w.u32(*b);
-                xi.iter().for_each(|&c| w.f64(c));
-            }
-        }
-        w.0
+        let mut out = Vec::with_capacity(MAGIC.len() + 4 + 200 * self.id.len());
+        out.extend_from_slice(MAGIC);
+        out.extend_from_slice(&VERSION.to_le_bytes());
+        // A struct of plain numbers and vectors always encodes.
+        rmp_serde::encode::write_named(&mut out, self).expect("MessagePack encoding of the state");
+        out
     }
 
     /// Parses bytes written by [`EngineState::to_bytes`].
@@ -126,127 +93,51 @@ impl EngineState {
                 "a state written by this version of siloflow",
             )
         };
-        if bytes.len() < MAGIC.len() || &bytes[..MAGIC.len()] != MAGIC {
+        if bytes.len() < MAGIC.len() + 4 || &bytes[..MAGIC.len()] != MAGIC {
             return Err(bad("not a siloflow state (bad magic)"));
         }
-        let mut r = Reader {
-            b: bytes,
-            at: MAGIC.len(),
-        };
-        let version = r.u32()?;
+        let at = MAGIC.len();
+        let version = u32::from_le_bytes(bytes[at..at + 4].try_into().unwrap());
         if version != VERSION {
             return Err(bad(&format!(
                 "format version {version} (this version reads format {VERSION} only; finish the run with the version that wrote it, or start it anew)"
             )));
         }
-        let mut s = EngineState {
-            steps: r.u64()?,
-            time_base: r.f64()?,
-            steps_base: r.u64()?,
-            last_sort_step: r.u64()?,
-            rebuilds: r.u64()?,
-            sorts: r.u64()?,
-            next_id: r.u32()?,
-            ..Default::default()
-        };
-        let n = r.len()?;
-        s.id = (0..n).map(|_| r.u32()).collect::<Result<_>>()?;
-        s.list_valid = r.u32()? != 0;
-        s.forces_valid = r.u32()? != 0;
-        let vec3 = |r: &mut Reader| -> Result<Vec<[f64; 3]>> {
-            let n = r.len()?;
-            (0..n).map(|_| Ok([r.f64()?, r.f64()?, r.f64()?])).collect()
-        };
-        s.pos = vec3(&mut r)?;
-        s.vel = vec3(&mut r)?;
-        s.omega = vec3(&mut r)?;
-        s.force = vec3(&mut r)?;
-        s.torque = vec3(&mut r)?;
-        s.ref_pos = vec3(&mut r)?;
-        let n = r.len()?;
-        s.radius = (0..n).map(|_| r.f64()).collect::<Result<_>>()?;
-        let n = r.len()?;
-        s.orientation = (0..n)
-            .map(|_| Ok([r.f64()?, r.f64()?, r.f64()?, r.f64()?]))
-            .collect::<Result<_>>()?;
-        let hist = |r: &mut Reader| -> Result<Vec<(u32, u32, [f64; 3])>> {
-            let n = r.len()?;
-            (0..n)
-                .map(|_| Ok((r.u32()?, r.u32()?, [r.f64()?, r.f64()?, r.f64()?])))
-                .collect()
-        };
-        s.pair_history = hist(&mut r)?;
-        s.wall_history = hist(&mut r)?;
-        if r.at != bytes.len() {
+        let mut body = &bytes[at + 4..];
+        let s: EngineState = rmp_serde::from_read(&mut body).map_err(|e| {
+            DemError::invalid(
+                "checkpoint",
+                format!("truncated or corrupt ({e})"),
+                "a complete state file",
+            )
+        })?;
+        if !body.is_empty() {
             return Err(bad("trailing bytes"));
         }
-        let n = s.id.len();
-        if [
-            s.pos.len(),
-            s.vel.len(),
-            s.omega.len(),
-            s.force.len(),
-            s.torque.len(),
-            s.radius.len(),
-        ]
-        .iter()
-        .any(|&l| l != n)
-            || !(s.orientation.is_empty() || s.orientation.len() == n)
-            || !(s.ref_pos.is_empty() || s.ref_pos.len() == n)
-        {
-            return Err(bad("arrays of different lengths"));
-        }
+        s.check_lengths()
+            .map_err(|()| bad("arrays of different lengths"))?;
         Ok(s)
     }
-}
 
-struct Writer(Vec<u8>);
-impl Writer {
-    fn u32(&mut self, v: u32) {
-        self.0.extend_from_slice(&v.to_le_bytes());
-    }
-    fn u64(&mut self, v: u64) {
-        self.0.extend_from_slice(&v.to_le_bytes());
-    }
-    fn f64(&mut self, v: f64) {
-        self.0.extend_from_slice(&v.to_le_bytes());
-    }
-    fn len(&mut self, n: usize) {
-        self.u64(n as u64);
-    }
-}
-
-struct Reader<'a> {
-    b: &'a [u8],
-    at: usize,
-}
-impl Reader<'_> {
-    fn take<const N: usize>(&mut self) -> Result<[u8; N]> {
-        let s = self
-            .b
-            .get(self.at..self.at + N)
-            .ok_or_else(|| DemError::invalid("checkpoint", "truncated", "a complete state file"))?;
-        self.at += N;
-        Ok(s.try_into().unwrap())
-    }
-    fn u32(&mut self) -> Result<u32> {
-        Ok(u32::from_le_bytes(self.take()?))
-    }
-    fn u64(&mut self) -> Result<u64> {
-        Ok(u64::from_le_bytes(self.take()?))
-    }
-    fn f64(&mut self) -> Result<f64> {
-        Ok(f64::from_le_bytes(self.take()?))
-    }
-    fn len(&mut self) -> Result<usize> {
-        let n = self.u64()?;
-        if n as usize > self.b.len() {
-            return Err(DemError::invalid(
-                "checkpoint",
-                "corrupt length",
-                "a complete state file",
-            ));
+    /// Whether the per-particle arrays have one entry per particle.
+    fn check_lengths(&self) -> std::result::Result<(), ()> {
+        let n = self.id.len();
+        let same = [
+            self.pos.len(),
+            self.vel.len(),
+            self.omega.len(),
+            self.force.len(),
+            self.torque.len(),
+            self.radius.len(),
+        ]
+        .iter()
+        .all(|&l| l == n)
+            && (self.orientation.is_empty() || self.orientation.len() == n)
+            && (self.ref_pos.is_empty() || self.ref_pos.len() == n);
+        if same {
+            Ok(())
+        } else {
+            Err(())
         }
-        Ok(n as usize)
     }
 }

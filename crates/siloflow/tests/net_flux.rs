@@ -143,8 +143,9 @@ fn make_old_checkpoint(dir: &Path) {
     let path = dir.join("checkpoint.bin");
     let bytes = std::fs::read(&path).unwrap();
     let at = b"SILOFLOW-CHECKPOINT".len();
-    let n = u64::from_le_bytes(bytes[at + 4..at + 12].try_into().unwrap()) as usize;
-    let mut js: serde_json::Value = serde_json::from_slice(&bytes[at + 12..at + 12 + n]).unwrap();
+    // The document {driver, engine}, as a JSON value (the engine's numbers round-trip exactly).
+    let mut doc: serde_json::Value = rmp_serde::from_slice(&bytes[at + 4..]).unwrap();
+    let js = &mut doc["driver"];
     js.as_object_mut().unwrap().remove("net_crossings").unwrap();
     let old: Vec<serde_json::Value> = js["crossings"]
         .as_array()
@@ -154,11 +155,8 @@ fn make_old_checkpoint(dir: &Path) {
         .map(|c| serde_json::Value::Array(c.as_array().unwrap()[..8].to_vec()))
         .collect();
     js["crossings"] = serde_json::Value::Array(old);
-    let json = serde_json::to_vec(&js).unwrap();
     let mut out = bytes[..at + 4].to_vec();
-    out.extend_from_slice(&(json.len() as u64).to_le_bytes());
-    out.extend_from_slice(&json);
-    out.extend_from_slice(&bytes[at + 12 + n..]);
+    out.extend_from_slice(&rmp_serde::to_vec_named(&doc).unwrap());
     std::fs::write(&path, out).unwrap();
 }
 

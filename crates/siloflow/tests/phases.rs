@@ -302,7 +302,21 @@ fn wall_clock_checkpoints_and_old_formats() {
         .unwrap_err()
         .to_string();
     assert!(
-        e.contains("older siloflow") && e.contains("format 2"),
+        e.contains("older siloflow") && e.contains("format 3"),
+        "{e}"
+    );
+    // The previous container (format 2: the driver as JSON, then the engine's own binary) is
+    // refused by its format number, before anything is decoded.
+    let mut v2 = b"SILOFLOW-CHECKPOINT".to_vec();
+    v2.extend_from_slice(&2u32.to_le_bytes());
+    v2.extend_from_slice(&2u64.to_le_bytes());
+    v2.extend_from_slice(b"{}");
+    std::fs::write(out.join("checkpoint.bin"), v2).unwrap();
+    let e = fill(&s, &RunOptions::new(&out), true)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("checkpoint format 2, this version reads format 3 only"),
         "{e}"
     );
     std::fs::remove_dir_all(out).unwrap();
