@@ -127,9 +127,16 @@ where
     let mut prefix = std::ffi::OsString::from(".");
     prefix.push(name);
     prefix.push(".");
-    let mut tmp = tempfile::Builder::new()
-        .prefix(&prefix)
-        .suffix(".tmp")
+    let mut builder = tempfile::Builder::new();
+    builder.prefix(&prefix).suffix(".tmp");
+    // Output files are ordinary files (rw-r--r-- less the umask), not the 0600 of a private
+    // temporary file.
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        builder.permissions(std::fs::Permissions::from_mode(0o644));
+    }
+    let mut tmp = builder
         .tempfile_in(dir)
         .map_err(|e| err("creating a temporary file".into(), e.into()))?;
     let shown = tmp.path().display().to_string();
@@ -480,6 +487,25 @@ mod tests {
         let e = read_parquet(&junk).unwrap_err();
         assert!(matches!(e.kind(), FileErrorKind::Parquet(_)), "{e}");
         assert!(e.to_string().contains("junk.parquet"), "{e}");
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn written_files_are_readable_by_others() {
+        use std::os::unix::fs::PermissionsExt;
+        let dir = TempDir::new("mode");
+        let path = dir.path().join("run.json");
+        write_json(&path, &serde_json::json!({"a": 1})).unwrap();
+        let mode = fs::metadata(&path).unwrap().permissions().mode() & 0o777;
+        // A plain file made the usual way shows this process's umask (0666 less it).
+        let plain = dir.path().join("plain");
+        File::create(&plain).unwrap();
+        let umasked = fs::metadata(&plain).unwrap().permissions().mode() & 0o777;
+        assert_eq!(
+            mode,
+            umasked & 0o644,
+            "{mode:o} (a plain file: {umasked:o})"
+        );
     }
 
     #[test]
