@@ -16,6 +16,20 @@ fn tol(f: f64) -> f64 {
     64.0 * f64::EPSILON * f.max(1e-30)
 }
 
+/// The record's normal and tangential magnitudes equal the applied ones, to rounding of `scale`.
+fn assert_applied(c: &dem_core::ContactRecord, fn_mag: f64, ft_mag: f64, scale: f64) {
+    assert!(
+        (c.fn_mag - fn_mag).abs() <= tol(scale),
+        "fn {} vs {fn_mag}",
+        c.fn_mag
+    );
+    assert!(
+        (c.ft_mag - ft_mag).abs() <= tol(scale),
+        "ft {} vs {ft_mag}",
+        c.ft_mag
+    );
+}
+
 #[test]
 fn oblique_spinning_pair_reports_the_applied_force() {
     let mat = material(0.3, 0.5, false);
@@ -52,17 +66,7 @@ fn oblique_spinning_pair_reports_the_applied_force() {
         };
         let fn_mag = fi.dot(&n);
         let ft_mag = (fi - n * fn_mag).norm();
-        let scale = fi.norm();
-        assert!(
-            (c[0].fn_mag - fn_mag).abs() <= tol(scale),
-            "{} vs {fn_mag}",
-            c[0].fn_mag
-        );
-        assert!(
-            (c[0].ft_mag - ft_mag).abs() <= tol(scale),
-            "{} vs {ft_mag}",
-            c[0].ft_mag
-        );
+        assert_applied(&c[0], fn_mag, ft_mag, fi.norm());
         checked += 1;
     }
     assert!(checked > 20, "the pair touched for only {checked} steps");
@@ -93,16 +97,7 @@ fn sphere_sliding_onto_a_plane_reports_the_applied_force() {
         assert_eq!((c.len(), c[0].j), (1, -1));
         let f = force(&sim, id);
         let (fn_mag, ft_mag) = (f.z, f.xy().norm());
-        assert!(
-            (c[0].fn_mag - fn_mag).abs() <= tol(f.norm()),
-            "{} vs {fn_mag}",
-            c[0].fn_mag
-        );
-        assert!(
-            (c[0].ft_mag - ft_mag).abs() <= tol(f.norm()),
-            "{} vs {ft_mag}",
-            c[0].ft_mag
-        );
+        assert_applied(&c[0], fn_mag, ft_mag, f.norm());
         checked += 1;
     }
     assert!(checked > 20, "the sphere touched for only {checked} steps");
