@@ -221,6 +221,19 @@ impl Scratch {
         self.touching.resize(nslots, TOUCHING);
     }
 
+    /// Follows an edit of the neighbour list ([`crate::neighbor::NeighborList::replace_particle`]):
+    /// the per-slot forces move with their pairs (new pairs: zero), so that the contacts reported
+    /// before the next pass stay those applied, and every slot is marked as possibly touching, as
+    /// after a rebuild (a restored checkpoint, which rebuilds, then sees the same states).
+    pub fn edit(&mut self, edit: &crate::neighbor::SlotEdit, friction: bool) {
+        self.force = edit.apply(&self.force, Vec3::zeros());
+        if friction {
+            self.nxft = edit.apply(&self.nxft, Vec3::zeros());
+        }
+        self.touching.clear();
+        self.touching.resize(edit.len(), TOUCHING);
+    }
+
     /// Buffers for the kick–drift to store this step's half kicks in (dw empty without
     /// friction), marked fresh for the coming pair pass.
     pub fn half_kicks_for_drift(&mut self, n: usize, friction: bool) -> (&mut [Vec3], &mut [Vec3]) {
@@ -713,6 +726,53 @@ pub struct WallList {
     /// r_i n × F_t of each entry at the last evaluation (subtracted from the particle's torque;
     /// empty without friction), N m.
     pub applied_torque: Vec<Vec3>,
+}
+
+impl WallList {
+    /// Re-inserts particle `k` (storage index), just moved: its entry, if any, starts afresh (no
+    /// history, no applied force, no remembered face) when it is `near` the wall (within a skin),
+    /// and goes when it is not; a particle newly near gets an entry, in storage order, with
+    /// damping coefficient `gamma`. What a rebuild at the new position gives this wall's list.
+    pub(crate) fn reinsert(&mut self, k: u32, near: bool, gamma: f64) {
+        let len = self.particle.len();
+        match (self.particle.binary_search(&k), near) {
+            (Ok(e), true) => {
+                for v in [&mut self.hist, &mut self.applied, &mut self.applied_torque] {
+                    if v.len() == len {
+                        v[e] = Vec3::zeros();
+                    }
+                }
+                if self.side.len() == len {
+                    self.side[e] = 0;
+                }
+            }
+            (Ok(e), false) => {
+                self.particle.remove(e);
+                self.gamma.remove(e);
+                for v in [&mut self.hist, &mut self.applied, &mut self.applied_torque] {
+                    if v.len() == len {
+                        v.remove(e);
+                    }
+                }
+                if self.side.len() == len {
+                    self.side.remove(e);
+                }
+            }
+            (Err(e), true) => {
+                self.particle.insert(e, k);
+                self.gamma.insert(e, gamma);
+                for v in [&mut self.hist, &mut self.applied, &mut self.applied_torque] {
+                    if v.len() == len {
+                        v.insert(e, Vec3::zeros());
+                    }
+                }
+                if self.side.len() == len {
+                    self.side.insert(e, 0);
+                }
+            }
+            (Err(_), false) => {}
+        }
+    }
 }
 
 /// Read-only inputs of a wall pass.

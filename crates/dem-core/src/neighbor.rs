@@ -218,6 +218,92 @@ impl NeighborList {
         list
     }
 
+    /// Replaces every pair of particle `k` by those of its new position: `lower` lists the
+    /// particles i < k and `upper` the particles j > k that k is now within reach of, both
+    /// ascending. When only k has moved since the build (a re-inserted sphere, whose reference
+    /// position is its new one), the result is the list a build would give, slot for slot. The
+    /// rows that change are k's, those that held k and those that get it; the others are copied
+    /// in runs. Returns where the slots went ([`SlotEdit`]), for the arrays kept per slot.
+    /// O(pairs), streaming, against a build's O(particles × cell neighbours) search.
+    pub fn replace_particle(&mut self, k: usize, lower: &[u32], upper: &[u32]) -> SlotEdit {
+        let n = self.start.len().saturating_sub(1);
+        assert!(k < n, "particle {k} is not in a list of {n}");
+        debug_assert!(lower.windows(2).all(|w| w[0] < w[1]) && lower.last() < Some(&(k as u32)));
+        debug_assert!(upper.windows(2).all(|w| w[0] < w[1]) && upper.iter().all(|&j| j as usize > k && (j as usize) < n));
+        let k32 = k as u32;
+        // The rows that change, ascending: those with k as a partner now, those that get it, k.
+        let mut rows: Vec<u32> = self.t_slot
+            [self.t_start[k] as usize..self.t_start[k + 1] as usize]
+            .iter()
+            .map(|&s| self.row[s as usize])
+            .chain(lower.iter().copied())
+            .chain(std::iter::once(k32))
+            .collect();
+        rows.sort_unstable();
+        rows.dedup();
+        let mut start = Vec::with_capacity(n + 1);
+        let mut j = Vec::with_capacity(self.j.len() + lower.len() + upper.len());
+        let mut edit = SlotEdit::default();
+        start.push(0u32);
+        let mut copied = 0usize;
+        for &r in &rows {
+            let r = r as usize;
+            self.copy_rows(copied..r, &mut start, &mut j, &mut edit);
+            if r == k {
+                j.extend_from_slice(upper);
+            } else {
+                let mut placed = lower.binary_search(&(r as u32)).is_err();
+                for s in self.start[r] as usize..self.start[r + 1] as usize {
+                    let jj = self.j[s];
+                    if jj == k32 {
+                        continue;
+                    }
+                    if !placed && jj > k32 {
+                        j.push(k32);
+                        placed = true;
+                    }
+                    edit.keep(j.len(), s, 1);
+                    j.push(jj);
+                }
+                if !placed {
+                    j.push(k32);
+                }
+            }
+            start.push(j.len() as u32);
+            copied = r + 1;
+        }
+        self.copy_rows(copied..n, &mut start, &mut j, &mut edit);
+        edit.len = j.len();
+        let mut slot_row = Vec::with_capacity(j.len());
+        for i in 0..n {
+            slot_row.resize(start[i + 1] as usize, i as u32);
+        }
+        self.start = start;
+        self.j = j;
+        self.row = slot_row;
+        self.build_transpose(n);
+        edit
+    }
+
+    /// Appends rows `rows` unchanged to an edited list being built (their slots as one run).
+    fn copy_rows(
+        &self,
+        rows: std::ops::Range<usize>,
+        start: &mut Vec<u32>,
+        j: &mut Vec<u32>,
+        edit: &mut SlotEdit,
+    ) {
+        let (a, b) = (self.start[rows.start] as usize, self.start[rows.end] as usize);
+        let base = j.len();
+        edit.keep(base, a, b - a);
+        j.extend_from_slice(&self.j[a..b]);
+        start.extend(
+            self.start[rows.start + 1..=rows.end]
+                .iter()
+                .map(|&e| (e as usize - a + base) as u32),
+        );
+    }
+
     fn build_transpose(&mut self, n: usize) {
         let mut t_start = vec![0u32; n + 1];
         for &jj in &self.j {
@@ -239,6 +325,84 @@ impl NeighborList {
         self.t_start = t_start;
         self.t_slot = t_slot;
     }
+}
+
+/// Where the slots of an edited list came from ([`NeighborList::replace_particle`]): runs of old
+/// slots, each copied whole to a new position; every other new slot is a new pair.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct SlotEdit {
+    /// (first new slot, first old slot, length) of each run, ascending.
+    runs: Vec<(usize, usize, usize)>,
+    /// Slots after the edit.
+    len: usize,
+}
+
+impl SlotEdit {
+    /// Records that old slots `old..old + len` are now at `new..new + len`.
+    fn keep(&mut self, new: usize, old: usize, len: usize) {
+        if len == 0 {
+            return;
+        }
+        match self.runs.last_mut() {
+            Some((n, o, l)) if *n + *l == new && *o + *l == old => *l += len,
+            _ => self.runs.push((new, old, len)),
+        }
+    }
+
+    /// Slots after the edit.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// Whether the edited list has no slots.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// `old` (one value per old slot) carried to the new slots; a new pair's slot gets `fresh`.
+    pub fn apply<T: Copy>(&self, old: &[T], fresh: T) -> Vec<T> {
+        let mut out = vec![fresh; self.len];
+        for &(n, o, l) in &self.runs {
+            out[n..n + l].copy_from_slice(&old[o..o + l]);
+        }
+        out
+    }
+
+    /// The slots of new pairs, ascending.
+    pub fn fresh_slots(&self) -> impl Iterator<Item = usize> + '_ {
+        let ends = self.runs.iter().map(|&(n, _, l)| (n, n + l));
+        let mut at = 0usize;
+        ends.chain(std::iter::once((self.len, self.len)))
+            .flat_map(move |(a, b)| {
+                let gap = at..a;
+                at = b;
+                gap
+            })
+    }
+}
+
+/// The particles within reach of particle `k` (|x_i − x_k| < r_i + r_k + skin), split into those
+/// before it in storage and those after it, both ascending: the partners a build would give `k`,
+/// by the build's own test and rounding ((r_lower + skin) + r_upper, compared squared). A linear
+/// scan, for re-inserting one sphere into a list ([`NeighborList::replace_particle`]).
+pub fn partners_of(pos: &[Vec3], radius: &[f64], skin: f64, k: usize) -> (Vec<u32>, Vec<u32>) {
+    let (xk, rk) = (pos[k], radius[k]);
+    let lower = (0..k)
+        .filter(|&i| {
+            let cut = (radius[i] + skin) + rk;
+            (pos[i] - xk).norm_squared() < cut * cut
+        })
+        .map(|i| i as u32)
+        .collect();
+    let rks = rk + skin;
+    let upper = (k + 1..pos.len())
+        .filter(|&j| {
+            let cut = rks + radius[j];
+            (xk - pos[j]).norm_squared() < cut * cut
+        })
+        .map(|j| j as u32)
+        .collect();
+    (lower, upper)
 }
 
 /// All pairs closer than r_i + r_j + skin by brute force (for tests and tiny scenes).

@@ -3,7 +3,7 @@
 
 mod common;
 use common::*;
-use dem_core::neighbor::{brute_force_pairs, CellGrid, NeighborList};
+use dem_core::neighbor::{brute_force_pairs, partners_of, CellGrid, NeighborList};
 use dem_core::{OverlapPolicy, ParticleInit, SceneConfig, Simulation, Vec3, Wall};
 use proptest::prelude::*;
 use std::collections::BTreeSet;
@@ -53,6 +53,53 @@ proptest! {
             }
         }
         prop_assert!(seen.iter().all(|&x| x));
+    }
+
+    /// Re-inserting one sphere into the list (a sphere moved since the build, the others not)
+    /// gives the list a build at the new positions gives, array for array, and carries every
+    /// kept pair's slot to where that pair now is.
+    #[test]
+    fn replacing_one_particle_equals_a_build(
+        (xyz, radius, skin) in configuration(),
+        pick in 0.0..1.0f64,
+        near in 0.0..1.0f64,
+        offset in (-0.03..0.03f64, -0.03..0.03f64, -0.03..0.03f64),
+    ) {
+        let mut pos: Vec<Vec3> = xyz.iter().map(|&(x, y, z)| Vec3::new(x, y, z)).collect();
+        let n = pos.len();
+        let rmax = radius.iter().copied().fold(0.0, f64::max);
+        let grid = CellGrid::build(&pos, 2.0 * rmax + skin);
+        let mut list = NeighborList::build(&pos, &radius, skin, &grid);
+        let old_pairs: Vec<(u32, u32)> = list.row.iter().copied().zip(list.j.iter().copied()).collect();
+        // Move particle k next to particle m (itself when n = 1: a move in place), where it
+        // meets others, or into the open when the offset is large.
+        let k = ((pick * n as f64) as usize).min(n - 1);
+        let m = ((near * n as f64) as usize).min(n - 1);
+        pos[k] = pos[m] + Vec3::new(offset.0, offset.1, offset.2);
+        let (lower, upper) = partners_of(&pos, &radius, skin, k);
+        let edit = list.replace_particle(k, &lower, &upper);
+        let grid = CellGrid::build(&pos, 2.0 * rmax + skin);
+        let built = NeighborList::build(&pos, &radius, skin, &grid);
+        prop_assert_eq!(&list.start, &built.start);
+        prop_assert_eq!(&list.j, &built.j);
+        prop_assert_eq!(&list.row, &built.row);
+        prop_assert_eq!(&list.t_start, &built.t_start);
+        prop_assert_eq!(&list.t_slot, &built.t_slot);
+        prop_assert_eq!(&list.t_col, &built.t_col);
+        prop_assert_eq!(edit.len(), built.len());
+        // Kept slots hold the same pair as before; the new ones are k's, and only k's.
+        let moved = edit.apply(&old_pairs, (u32::MAX, u32::MAX));
+        let fresh: Vec<usize> = edit.fresh_slots().collect();
+        for (s, &(i, j)) in moved.iter().enumerate() {
+            let now = (list.row[s], list.j[s]);
+            if fresh.binary_search(&s).is_ok() {
+                prop_assert_eq!((i, j), (u32::MAX, u32::MAX));
+                prop_assert!(now.0 as usize == k || now.1 as usize == k, "new slot {} is {:?}", s, now);
+            } else {
+                prop_assert_eq!((i, j), now);
+                prop_assert!(i as usize != k && j as usize != k, "k's old pair kept at slot {}", s);
+            }
+        }
     }
 
     #[test]

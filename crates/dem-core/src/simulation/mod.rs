@@ -30,7 +30,7 @@ use crate::material::{
     check_tangential_time_step, check_time_step, reduced_mass, ContactLaw, ContactTimes, Material,
     TimeStepVerdict,
 };
-use crate::neighbor::{CellGrid, NeighborList};
+use crate::neighbor::{self, CellGrid, NeighborList};
 use crate::overlap::{self, OverlapPolicy, RelaxReport};
 use crate::particles::{Particles, Vec3};
 use crate::timing::{self, StepTimings};
@@ -499,6 +499,16 @@ impl Simulation {
 
     /// Moves particle `id` to `position` with velocity `velocity` and zero spin, clearing its
     /// contact history (re-insertion). Its force until the next evaluation is gravity alone.
+    ///
+    /// The lists are edited, not rebuilt: the sphere's reference position becomes its new one,
+    /// its pairs become those of that position against the others' reference positions, and its
+    /// wall entries those of its new distance to each wall. That is the list a build at the
+    /// reference positions gives, slot for slot, so the Verlet argument holds for the new
+    /// position as for a build (until some particle has moved s/2 from its reference, which
+    /// triggers the next rebuild, no gap closes by more than s), and a checkpoint, whose restore
+    /// rebuilds from the reference positions, resumes bit for bit. A sphere put within a skin of
+    /// a two-sided wall (the orifice plate, whose entries remember a face) falls back to a
+    /// rebuild at the next step, as does any relocation while the lists are stale.
     pub fn relocate(&mut self, id: u32, position: Vec3, velocity: Vec3) -> Result<()> {
         let k = self
             .particles
@@ -513,87 +523,81 @@ impl Simulation {
                 ));
             }
         }
-        let in_place = self.list_valid && self.needs_no_list_entry(k, &position);
+        let in_place = self.list_valid && self.can_edit_lists(k, &position);
         let p = &mut self.particles;
         p.pos[k] = position;
         p.vel[k] = velocity;
         p.omega[k] = Vec3::zeros();
         p.force[k] = self.cfg.gravity * p.mass[k];
         p.torque[k] = Vec3::zeros();
-        if self.friction && self.list_valid {
-            for s in self.list.start[k] as usize..self.list.start[k + 1] as usize {
-                self.pair_hist[s] = Vec3::zeros();
-            }
-            for &s in
-                &self.list.t_slot[self.list.t_start[k] as usize..self.list.t_start[k + 1] as usize]
-            {
-                self.pair_hist[s as usize] = Vec3::zeros();
-            }
-            for wl in &mut self.wall_lists {
-                for (e, &pi) in wl.particle.iter().enumerate() {
-                    if pi as usize == k {
+        if in_place {
+            self.reinsert_in_lists(k, position);
+            self.timings.relocations_in_place += 1;
+        } else {
+            if self.friction && self.list_valid {
+                // The rebuild carries history by id: the sphere's must not come along.
+                let l = &self.list;
+                let own = l.start[k] as usize..l.start[k + 1] as usize;
+                let incoming = &l.t_slot[l.t_start[k] as usize..l.t_start[k + 1] as usize];
+                for s in own.chain(incoming.iter().map(|&s| s as usize)) {
+                    self.pair_hist[s] = Vec3::zeros();
+                }
+                for wl in &mut self.wall_lists {
+                    if let Ok(e) = wl.particle.binary_search(&(k as u32)) {
                         wl.hist[e] = Vec3::zeros();
                     }
                 }
             }
-        }
-        if in_place {
-            // The lists stay valid: the sphere's reference position is its new one, and it
-            // leaves the wall lists (it is at least a skin from every wall). Its old pair slots
-            // stay, apart, and contribute nothing (their history was just cleared).
-            self.ref_pos[k] = position;
-            for wl in &mut self.wall_lists {
-                if let Some(e) = wl.particle.iter().position(|&pi| pi as usize == k) {
-                    wl.particle.remove(e);
-                    wl.gamma.remove(e);
-                    if !wl.applied.is_empty() {
-                        wl.applied.remove(e);
-                    }
-                    if !wl.applied_torque.is_empty() {
-                        wl.applied_torque.remove(e);
-                    }
-                    if !wl.hist.is_empty() {
-                        wl.hist.remove(e);
-                    }
-                    if !wl.side.is_empty() {
-                        wl.side.remove(e);
-                    }
-                }
-            }
-            self.timings.relocations_in_place += 1;
-        } else {
             self.list_valid = false;
             self.timings.relocations_rebuilt += 1;
         }
         Ok(())
     }
 
-    /// Whether particle `k` put at `x` needs no entry in the current lists: every other
-    /// particle's reference position (where the list was built) is farther than
-    /// r_k + r_max + s from x, and every wall farther than r_k + s. The Verlet argument then
-    /// holds for the new position as for a build: until some particle has moved s/2 from its
-    /// reference (which triggers the next rebuild), no gap closes by more than s, so no pair or
-    /// wall contact is missed. A linear scan, O(N) but far cheaper than the full rebuild it
-    /// saves; a sphere placed near others or near a wall falls back to the rebuild.
-    fn needs_no_list_entry(&self, k: usize, x: &Vec3) -> bool {
+    /// Whether the lists can take particle `k` at `x` by an edit: they were built with a skin,
+    /// for these particles, and no two-sided wall is within a skin of `x`.
+    fn can_edit_lists(&self, k: usize, x: &Vec3) -> bool {
         let skin = self.list.skin;
         let rk = self.particles.radius[k];
-        if self.ref_pos.len() != self.particles.len() || skin.is_nan() || skin <= 0.0 {
-            return false;
-        }
-        let reach = rk + self.particles.max_radius() + skin;
-        let reach2 = reach * reach;
-        let clear = self
-            .ref_pos
-            .iter()
-            .enumerate()
-            .all(|(j, q)| j == k || (q - x).norm_squared() > reach2);
-        clear
+        self.ref_pos.len() == self.particles.len()
+            && skin.is_finite()
+            && skin > 0.0
             && self
                 .cfg
                 .walls
                 .iter()
-                .all(|w| w.contact(x, 0).0 - rk >= skin)
+                .all(|w| !w.is_two_sided() || w.contact(x, 0).0 - rk >= skin)
+    }
+
+    /// Puts particle `k`, now at `x`, into the lists in place of its old entries
+    /// ([`Simulation::relocate`]): its pairs by [`neighbor::partners_of`] at the reference
+    /// positions, the per-slot arrays carried over (the new pairs start without history), and
+    /// its wall entries by the build's own test, in storage order.
+    fn reinsert_in_lists(&mut self, k: usize, x: Vec3) {
+        self.ref_pos[k] = x;
+        let skin = self.list.skin;
+        let p = &self.particles;
+        let (lower, upper) = neighbor::partners_of(&self.ref_pos, &p.radius, skin, k);
+        let edit = self.list.replace_particle(k, &lower, &upper);
+        if let PairGamma::PerSlot(g) = &mut self.pair_gamma {
+            let mut carried = edit.apply(g, 0.0);
+            for s in edit.fresh_slots() {
+                let (i, j) = (self.list.row[s] as usize, self.list.j[s] as usize);
+                carried[s] = self
+                    .law
+                    .gamma_n(crate::material::reduced_mass(p.mass[i], p.mass[j]));
+            }
+            *g = carried;
+        }
+        if self.friction {
+            self.pair_hist = edit.apply(&self.pair_hist, Vec3::zeros());
+        }
+        self.scratch.edit(&edit, self.friction);
+        let (rk, mass) = (p.radius[k], p.mass[k]);
+        for (wall, wl) in self.cfg.walls.iter().zip(self.wall_lists.iter_mut()) {
+            let near = wall.contact(&x, 0).0 - rk < skin;
+            wl.reinsert(k as u32, near, self.law.gamma_n(mass));
+        }
     }
 
     /// Replaces the contact material (e.g. the discharge material after a damped fill). Friction
