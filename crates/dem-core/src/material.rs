@@ -322,9 +322,17 @@ pub fn check_time_step(dt: f64, contacts: &[(&str, ContactTimes)]) -> Result<Tim
         // A NaN limit (from a degenerate contact) refuses too.
         if dt > dt_max || dt_max.is_nan() {
             let reason = match ct.t_c {
-                Some(tc) => format!(
+                Some(tc) if tc / MIN_STEPS_PER_CONTACT <= CRITICAL_FRACTION * ct.dt_crit => format!(
                     "{name} contact: t_c = {tc:.4e} s gives {:.1} steps per contact, at least {MIN_STEPS_PER_CONTACT} are required",
                     tc / dt
+                ),
+                // The damped oscillator's stability limit binds before the steps per contact.
+                Some(tc) => format!(
+                    "{name} contact: t_c = {tc:.4e} s gives {:.1} steps per contact, but at its damping (zeta = {:.3}) the stability limit is dt_crit = {:.4e} s and dt must be <= {CRITICAL_FRACTION} * dt_crit: at least {:.1} steps per contact",
+                    tc / dt,
+                    ct.zeta,
+                    ct.dt_crit,
+                    tc / dt_max
                 ),
                 None => format!(
                     "{name} contact is overdamped (zeta = {:.3}); dt must be <= {CRITICAL_FRACTION} * dt_crit = {CRITICAL_FRACTION} * {:.4e} s",
@@ -432,6 +440,29 @@ mod tests {
         );
         let ok = check_time_step(5e-6, &[("particle-particle", pp)]).unwrap();
         assert!(ok.warning.is_some(), "15 steps per contact must warn");
+    }
+
+    #[test]
+    fn a_step_refused_by_the_damped_limit_says_so() {
+        // e = 0.3: ζ = −ln e / √(π² + ln² e) = 0.3579, Δt_crit = (2/ω₀)(√(1 + 4ζ²) − 2ζ) =
+        // 1.028/ω₀ and t_c = π/(ω₀√(1 − ζ²)) = 3.364/ω₀, so 0.2 Δt_crit is t_c/16.36: a step of
+        // t_c/12.8 passes the 10-steps rule and fails the stability limit, and the message must
+        // say which.
+        let mut m = Material::paper();
+        m.restitution = 0.3;
+        let mass = m.sphere_mass(1.0 / 64.0);
+        let pp = m.contact_times(reduced_mass(mass, mass));
+        let tc = pp.t_c.unwrap();
+        let msg = check_time_step(tc / 12.8, &[("particle-particle", pp)])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            msg.contains("12.8 steps per contact")
+                && msg.contains("stability limit")
+                && msg.contains("at least 16.4 steps per contact"),
+            "{msg}"
+        );
+        assert!(check_time_step(tc / 16.5, &[("particle-particle", pp)]).is_ok());
     }
 
     #[test]
