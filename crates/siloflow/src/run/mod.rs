@@ -528,7 +528,8 @@ pub fn latest_spheres(dir: &Path) -> Result<(Vec<DataSphere>, PathBuf, Scene), R
                 dir.display()
             ))
         })?;
-    let (_, engine): (serde_json::Value, EngineState) = checkpoint::read(&path, "read")?;
+    // Only the engine part is needed: the driver part is skipped, not decoded.
+    let (_, engine): (serde::de::IgnoredAny, EngineState) = checkpoint::read(&path, "read")?;
     let v3 = |a: &[f64; 3]| Vec3::new(a[0], a[1], a[2]);
     let mut spheres: Vec<DataSphere> = (0..engine.id.len())
         .map(|k| DataSphere {
