@@ -37,6 +37,8 @@ import meshio
 import numpy as np
 import pyarrow.parquet as pq
 
+from .atomic import atomic_path
+
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover - Python 3.9/3.10
@@ -191,19 +193,18 @@ def plate_mesh(geometry: Geometry, segments: int = SEGMENTS) -> tuple[np.ndarray
 def _write_vtu(path: Path, mesh: meshio.Mesh, time: Optional[float] = None) -> None:
     """meshio's VTU writer, then the snapshot time as the VTK field array ``TimeValue`` (meshio
     reads field arrays back but does not write them)."""
-    tmp = path.with_name(path.name + ".tmp")
-    meshio.write(tmp, mesh, file_format="vtu")
-    if time is not None:
-        text = tmp.read_text(encoding="utf-8")
-        tag = "<UnstructuredGrid>"
-        if text.count(tag) != 1:
-            raise RuntimeError(f"{tmp}: unexpected VTU layout from meshio")
-        field = (
-            '<FieldData>\n<DataArray type="Float64" Name="TimeValue" NumberOfTuples="1" '
-            f'format="ascii">\n{time!r}\n</DataArray>\n</FieldData>\n'
-        )
-        tmp.write_text(text.replace(tag, tag + "\n" + field), encoding="utf-8")
-    tmp.replace(path)
+    with atomic_path(path) as tmp:
+        meshio.write(tmp, mesh, file_format="vtu")
+        if time is not None:
+            text = tmp.read_text(encoding="utf-8")
+            tag = "<UnstructuredGrid>"
+            if text.count(tag) != 1:
+                raise RuntimeError(f"{path}: unexpected VTU layout from meshio")
+            field = (
+                '<FieldData>\n<DataArray type="Float64" Name="TimeValue" NumberOfTuples="1" '
+                f'format="ascii">\n{time!r}\n</DataArray>\n</FieldData>\n'
+            )
+            tmp.write_text(text.replace(tag, tag + "\n" + field), encoding="utf-8")
 
 
 def _write_pvd(path: Path, entries: Sequence[tuple[float, str]]) -> None:
@@ -212,9 +213,8 @@ def _write_pvd(path: Path, entries: Sequence[tuple[float, str]]) -> None:
     for t, name in entries:
         ET.SubElement(coll, "DataSet", timestep=repr(t), group="", part="0", file=name)
     ET.indent(root)
-    tmp = path.with_name(path.name + ".tmp")
-    ET.ElementTree(root).write(tmp, encoding="utf-8", xml_declaration=True)
-    tmp.replace(path)
+    with atomic_path(path) as tmp:
+        ET.ElementTree(root).write(tmp, encoding="utf-8", xml_declaration=True)
 
 
 def read_pvd(path: PathLike) -> list[tuple[float, str]]:

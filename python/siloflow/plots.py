@@ -19,6 +19,7 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import FormatStrFormatter, NullFormatter
 
 from . import analysis as an
+from .atomic import atomic_path
 
 __all__ = ["fig2", "fig3", "fig_w", "as_analysis"]
 
@@ -49,8 +50,8 @@ def _new(ncols: int, width: float = 11.0, height: float = 4.6) -> tuple[Figure, 
 
 def _save(fig: Figure, path: str | Path) -> Path:
     p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(p, dpi=120)
+    with atomic_path(p) as tmp:
+        fig.savefig(tmp, dpi=120)
     return p
 
 

@@ -16,6 +16,7 @@ from typing import Any, Optional, Union
 
 import numpy as np
 
+from .atomic import atomic_path
 from .export import read_geometry, read_snapshot, snapshot_paths
 
 PathLike = Union[str, Path]
@@ -100,8 +101,8 @@ def render(run_dir: PathLike, png: Optional[PathLike] = None, snapshot: Optional
     ax.set_title(f"snapshot {snapshot}, t = {s.time:.4f} s\n{len(idx)} spheres cut by y = 0", fontsize=10)
     fig.colorbar(coll, ax=ax, label="speed |v| (m/s)", shrink=0.6)
     out = run_dir / f"slice_{snapshot:05d}.png" if png is None else Path(png)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=120)
+    with atomic_path(out) as tmp:
+        fig.savefig(tmp, dpi=120)
     return out
 
 

@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -33,6 +32,7 @@ import pyarrow.parquet as pq
 
 from . import analysis as an
 from . import plots
+from .atomic import atomic_path, write_text
 from .cmdline import ArgumentParser, run_subcommand
 
 __all__ = ["report", "main", "summary_text", "continuity_lines", "chi2_dof_plausible"]
@@ -137,9 +137,8 @@ def write_units_table(df: pl.DataFrame, path: Path) -> None:
     fields = [
         f.with_metadata({"unit": SWEEP_UNITS[f.name]}) if f.name in SWEEP_UNITS else f for f in t.schema
     ]
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    pq.write_table(t.cast(pa.schema(fields)), tmp)
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:
+        pq.write_table(t.cast(pa.schema(fields)), tmp)
 
 
 def _write_sweep(a: an.Analysis, path: Path) -> None:
@@ -314,7 +313,7 @@ def report(
     if a.ensemble is not None:
         doc["ensemble"] = [{k: an.json_num(v) for k, v in r.items()} for r in a.ensemble.iter_rows(named=True)]
     fits_path = out / "fits.json"
-    fits_path.write_text(json.dumps(doc, indent=2, allow_nan=False) + "\n")
+    write_text(fits_path, json.dumps(doc, indent=2, allow_nan=False) + "\n")
     files["fits"] = str(fits_path)
     text = summary_text(a)
     print(text, file=stream if stream is not None else sys.stdout)

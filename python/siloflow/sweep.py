@@ -46,6 +46,7 @@ from typing import Any, Optional
 import polars as pl
 
 from ._typing import PathLike
+from .atomic import copy_file, write_text
 from .silo import Run, Settled, Silo
 
 __all__ = ["sweep", "main", "TABLES", "KILL_ENV"]
@@ -89,23 +90,6 @@ def _sha(*parts: str) -> str:
         h.update(p.encode())
         h.update(b"\0")
     return h.hexdigest()
-
-
-def _atomic_write_bytes(path: Path, data: bytes) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    with open(tmp, "wb") as f:
-        f.write(data)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
-
-
-def _atomic_copy(src: Path, dst: Path) -> None:
-    dst.parent.mkdir(parents=True, exist_ok=True)
-    tmp = dst.with_name(f".{dst.name}.tmp-{os.getpid()}")
-    shutil.copyfile(src, tmp)
-    os.replace(tmp, dst)
 
 
 def _scene_silo(task: Task) -> Silo:
@@ -242,7 +226,7 @@ def _publish(root: Path, task: Task, run_dir: Optional[Path]) -> None:
         part = root / name / f"scene={task.stem}" / f"seed={seed}" / "part-0.parquet"
         src = None if run_dir is None else run_dir / f"{name}.parquet"
         if src is not None and src.is_file():
-            _atomic_copy(src, part)
+            copy_file(src, part)
         elif part.exists():
             part.unlink()
 
@@ -283,7 +267,7 @@ def run_task(root: str, task: Task, fill: Optional[dict[str, Any]], threads: Opt
                     shutil.rmtree(run_dir)
                 run_dir.mkdir(parents=True)
                 doc = {"key": task.key, "scene": task.scene_path, "stem": task.stem, "seed": seed}
-                _atomic_write_bytes(run_dir / "task.json", (json.dumps(doc, indent=2) + "\n").encode())
+                write_text(run_dir / "task.json", json.dumps(doc, indent=2) + "\n")
                 _kill_hook(silo, run_dir, fill["dir"], n)
                 done = silo.run(out=run_dir, settled=fill["dir"], threads=n)
             else:
@@ -295,7 +279,7 @@ def run_task(root: str, task: Task, fill: Optional[dict[str, Any]], threads: Opt
                     t_ckpt = None
                 assert t is not None  # resume needs the task file
                 t = {**t, "resumed_at_s": [*t.get("resumed_at_s", []), t_ckpt]}
-                _atomic_write_bytes(run_dir / "task.json", (json.dumps(t, indent=2) + "\n").encode())
+                write_text(run_dir / "task.json", json.dumps(t, indent=2) + "\n")
                 done = silo.run(out=run_dir, threads=n, resume=True)
         else:
             out["skipped"] = True

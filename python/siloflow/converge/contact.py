@@ -15,6 +15,7 @@ import polars as pl
 
 from siloflow._core import Material, Scene
 from siloflow._typing import PathLike
+from siloflow.atomic import atomic_path
 from siloflow.converge.expansion import contact_error_bounds
 from siloflow.converge.plots import contact_order_plot
 from siloflow.simulation import Simulation
@@ -139,6 +140,7 @@ def contact_study(
     if out_dir is not None:
         d = Path(out_dir)
         d.mkdir(parents=True, exist_ok=True)
-        df.write_parquet(d / "contact.parquet")
+        with atomic_path(d / "contact.parquet") as tmp:
+            df.write_parquet(tmp)
         contact_order_plot(df, d / "contact_order.png")
     return df

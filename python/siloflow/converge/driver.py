@@ -19,6 +19,7 @@ import numpy as np
 import polars as pl
 
 from siloflow._typing import PathLike
+from siloflow.atomic import atomic_path, write_text
 from siloflow.cmdline import one_line
 from siloflow.converge.contact import contact_study
 from siloflow.converge.errors import QUANTITIES, _profile_rms, error_parts
@@ -315,7 +316,8 @@ def converge(
     table = pl.DataFrame(rows, infer_schema_length=None)
     files: dict[str, str] = {}
     p = out / "convergence.parquet"
-    table.write_parquet(p)
+    with atomic_path(p) as tmp:
+        table.write_parquet(tmp)
     files["convergence"] = str(p)
     files["work_precision"] = str(work_precision_plot(table, out / "work_precision.png", tolerance))
     contact_df = None
@@ -329,9 +331,9 @@ def converge(
     verdict = _verdict(table, tolerance, paper_path, orders, time.perf_counter() - t_start)
     text = verdict_text(verdict, table)
     vj = out / "verdict.json"
-    vj.write_text(json.dumps(_jsonable(verdict), indent=2, allow_nan=False) + "\n")
+    write_text(vj, json.dumps(_jsonable(verdict), indent=2, allow_nan=False) + "\n")
     vt = out / "verdict.txt"
-    vt.write_text(text + "\n")
+    write_text(vt, text + "\n")
     files["verdict_json"] = str(vj)
     files["verdict_txt"] = str(vt)
     return ConvergenceStudy(table=table, verdict=verdict, text=text, contact=contact_df, files=files)

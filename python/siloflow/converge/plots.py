@@ -12,6 +12,7 @@ import numpy as np
 import polars as pl
 
 from siloflow._typing import PathLike
+from siloflow.atomic import atomic_path
 from siloflow.converge.errors import QUANTITIES
 from siloflow.converge.expansion import error_orders
 from siloflow.converge.ladder import KNOBS, _finest_to_cheapest, _fmt_level
@@ -75,7 +76,8 @@ def work_precision_plot(table: pl.DataFrame, path: PathLike, tolerance: Optional
         ax.legend(fontsize=7)
     fig.tight_layout()
     path = Path(path)
-    fig.savefig(path, dpi=120)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=120)
     return path
 
 
@@ -111,5 +113,6 @@ def contact_order_plot(contact: pl.DataFrame, path: PathLike) -> Path:
     fig.suptitle("Head-on contact of two paper spheres: error against the time step", fontsize=10)
     fig.tight_layout()
     path = Path(path)
-    fig.savefig(path, dpi=120)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=120)
     return path
