@@ -96,7 +96,11 @@ def _default_paper(scene_path: Optional[Path]) -> Optional[Path]:
     cands.append(Path(__file__).resolve().parents[3] / "scenes" / "paper_R09.toml")
     for c in cands:
         if c.is_file():
-            return c
+            # Shown in the verdict: relative to the working directory when it lies below it.
+            try:
+                return c.resolve().relative_to(Path.cwd().resolve())
+            except ValueError:
+                return c
     return None
 
 
