@@ -129,9 +129,14 @@ def make_run(
             "w": (counts * m / 0.1, pa.float64(), "kg/s"),
         },
     )
-    # A profiles table as the Rust side writes it (bin means, no noise model needed here).
+    # A profiles table as the Rust side writes it. The synthetic noise is independent between
+    # crossings and between snapshots, so the independent-sample SEs of the analysis profiles are
+    # what the engine's batch means would estimate; they go in as the table's SEs.
+    from siloflow.analysis import packing_profile, velocity_profile
+
+    vp = velocity_profile(pq.read_table(out / "crossings.parquet"), R, bins=nb, window=(t0, t1))
+    pp = packing_profile(pq.read_table(out / "packing.parquet"), window=(t0, t1))
     mids = 0.5 * (edges[:-1] + edges[1:])
-    vmean = -v0 * np.clip(1 - (mids / R) ** 2, 0, None) ** (1 / truth.nu_v)
     _write(
         out / "profiles.parquet",
         {
@@ -139,12 +144,12 @@ def make_run(
             "r_lo": (edges[:-1], pa.float64(), "m"),
             "r_hi": (edges[1:], pa.float64(), "m"),
             "r_mid": (mids, pa.float64(), "m"),
-            "v_mean": (vmean, pa.float64(), "m/s"),
-            "v_se": (np.full(nb, 0.01), pa.float64(), "m/s"),
-            "v_count": (np.full(nb, 50, dtype=np.uint64), pa.uint64(), "1"),
-            "phi_mean": (phi_true, pa.float64(), "1"),
-            "phi_se": (np.full(nb, 0.01), pa.float64(), "1"),
-            "phi_snapshots": (np.full(nb, snapshots, dtype=np.uint64), pa.uint64(), "1"),
+            "v_mean": (-vp["v"].to_numpy(), pa.float64(), "m/s"),
+            "v_se": (vp["v_se"].to_numpy(), pa.float64(), "m/s"),
+            "v_count": (vp["count"].to_numpy().astype(np.uint64), pa.uint64(), "1"),
+            "phi_mean": (pp["phi"].to_numpy(), pa.float64(), "1"),
+            "phi_se": (pp["phi_se"].to_numpy(), pa.float64(), "1"),
+            "phi_snapshots": (pp["snapshots"].to_numpy().astype(np.uint64), pa.uint64(), "1"),
         },
     )
     w_se = truth.w_rel_se * W

@@ -456,3 +456,20 @@ def test_analyze_synthetic_sweep_recovers_the_paper_scalings(tmp_path):
     cp, ce = a.eq3_constant_from_profiles.value, a.eq3_constant_from_profiles.se
     assert abs(cp - truth.C()) < 4 * ce
     assert {"v0_fit", "phi0_fit", "nu_v_R", "nu_phi_R"} <= set(a.sweep.columns)
+
+
+def test_a_runs_profiles_carry_the_engines_batch_means_errors(micro_run):
+    """The fits read v(r) and φ(r) through ``Run.velocity_profile``/``packing_profile``: with the
+    run's own bins their SEs are the engine's batch means over time (``profiles.parquet``), the
+    means the engine's too; other bins keep the independent-sample s/√n."""
+    run = A.load_run(micro_run.out)
+    v_eng, phi_eng = A.split_profiles(run.profiles())
+    v = run.velocity_profile()
+    np.testing.assert_array_equal(v["v_se"].to_numpy(), v_eng["v_se"].to_numpy())
+    np.testing.assert_allclose(v["v"].to_numpy(), v_eng["v"].to_numpy(), rtol=1e-12)
+    phi = run.packing_profile()
+    np.testing.assert_array_equal(phi["phi_se"].to_numpy(), phi_eng["phi_se"].to_numpy())
+    np.testing.assert_allclose(phi["phi"].to_numpy(), phi_eng["phi"].to_numpy(), rtol=1e-12)
+    other = run.velocity_profile(bins=run.radial_bins + 1)
+    independent = A.velocity_profile(run.frame("crossings"), run.R, bins=run.radial_bins + 1, window=run.window)
+    np.testing.assert_array_equal(other["v_se"].to_numpy(), independent["v_se"].to_numpy())

@@ -20,7 +20,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from siloflow._typing import PathLike
-from siloflow.analysis.profiles import packing_profile, velocity_profile
+from siloflow.analysis.profiles import packing_profile, split_profiles, velocity_profile
 from siloflow.analysis.results import Estimate
 
 __all__ = ["Run", "RunResults", "load_run", "load_runs", "read_run"]
@@ -214,18 +214,37 @@ class Run:
 
     def velocity_profile(self, bins: int | Sequence[float] | None = None) -> pl.DataFrame:
         """v(r) from this run's crossings in its sampling window (see
-        :func:`siloflow.analysis.velocity_profile`)."""
-        return velocity_profile(
+        :func:`siloflow.analysis.velocity_profile`). With the run's own bins (``bins`` None),
+        ``v_se`` is the engine's batch-means SE over time from ``profiles.parquet``: crossings
+        come in correlated bursts, so s/√n (what other bins keep) understates the error."""
+        prof = velocity_profile(
             self.frame("crossings"),
             self.R,
             bins=self.radial_bins if bins is None else bins,
             window=self.window,
         )
+        return prof if bins is not None else self._engine_se(prof, "v_se")
 
     def packing_profile(self) -> pl.DataFrame:
         """φ(r) averaged over this run's snapshots in its window (see
-        :func:`siloflow.analysis.packing_profile`)."""
-        return packing_profile(self.frame("packing"), window=self.window)
+        :func:`siloflow.analysis.packing_profile`), with the engine's batch-means ``phi_se``
+        from ``profiles.parquet`` (consecutive snapshots are correlated)."""
+        return self._engine_se(packing_profile(self.frame("packing"), window=self.window), "phi_se")
+
+    def _engine_se(self, prof: pl.DataFrame, column: str) -> pl.DataFrame:
+        """``prof`` with ``column`` (``v_se`` or ``phi_se``) replaced by ``profiles.parquet``'s
+        batch-means SE of the same bins and window, when the run has that table and its bins are
+        ``prof``'s (else ``prof`` as it is)."""
+        if not self.has("profiles"):
+            return prof
+        v, phi = split_profiles(self.profiles())
+        eng = v if column == "v_se" else phi
+        same_bins = eng.height == prof.height and all(
+            np.allclose(eng[c].to_numpy(), prof[c].to_numpy(), rtol=1e-12, atol=0.0) for c in ("r_lo", "r_hi")
+        )
+        if not same_bins:
+            return prof
+        return prof.with_columns(eng[column].alias(column))
 
     def __repr__(self) -> str:
         return f"Run({str(self.out)!r}, status={self.summary.get('status')!r}, W={self.results.get('w_kg_s')} kg/s)"
