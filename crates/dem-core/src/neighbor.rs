@@ -229,7 +229,10 @@ impl NeighborList {
         let n = self.start.len().saturating_sub(1);
         assert!(k < n, "particle {k} is not in a list of {n}");
         debug_assert!(lower.windows(2).all(|w| w[0] < w[1]) && lower.last() < Some(&(k as u32)));
-        debug_assert!(upper.windows(2).all(|w| w[0] < w[1]) && upper.iter().all(|&j| j as usize > k && (j as usize) < n));
+        debug_assert!(
+            upper.windows(2).all(|w| w[0] < w[1])
+                && upper.iter().all(|&j| j as usize > k && (j as usize) < n)
+        );
         let k32 = k as u32;
         // The rows that change, ascending: those with k as a partner now, those that get it, k.
         let mut rows: Vec<u32> = self.t_slot
@@ -293,7 +296,10 @@ impl NeighborList {
         j: &mut Vec<u32>,
         edit: &mut SlotEdit,
     ) {
-        let (a, b) = (self.start[rows.start] as usize, self.start[rows.end] as usize);
+        let (a, b) = (
+            self.start[rows.start] as usize,
+            self.start[rows.end] as usize,
+        );
         let base = j.len();
         edit.keep(base, a, b - a);
         j.extend_from_slice(&self.j[a..b]);

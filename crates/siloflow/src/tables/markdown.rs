@@ -3,8 +3,8 @@
 use arrow::datatypes::{DataType, Schema, SchemaRef};
 
 use super::{
-    contacts_schema, crossings_schema, flow_schema, packing_schema, particles_schema_with_orientation,
-    profiles_schema, UNIT_KEY,
+    contacts_schema, crossings_schema, flow_schema, packing_schema,
+    particles_schema_with_orientation, profiles_schema, UNIT_KEY,
 };
 
 /// Short, pyarrow-style name of an Arrow type (`float64`, `uint32`, …).
