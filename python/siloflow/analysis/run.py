@@ -237,7 +237,7 @@ class Run:
         ``prof``'s (else ``prof`` as it is)."""
         if not self.has("profiles"):
             return prof
-        v, phi = split_profiles(self.profiles())
+        v, phi = split_profiles(self.frame("profiles"))
         eng = v if column == "v_se" else phi
         same_bins = eng.height == prof.height and all(
             np.allclose(eng[c].to_numpy(), prof[c].to_numpy(), rtol=1e-12, atol=0.0) for c in ("r_lo", "r_hi")
