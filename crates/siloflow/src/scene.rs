@@ -179,6 +179,16 @@ pub struct FillSection {
     /// the mean kinetic energy reached 1e-4 J per particle.
     #[serde(default)]
     pub max_sink_speed: f64,
+    /// Steps per particle–particle contact of every fill stage, at the fill's restitution
+    /// (default: none, and stage i takes the scene's Δt scaled by √f_i, so it keeps the scene's
+    /// steps per contact). The fill only has to bring a packing to rest; it does not need the
+    /// discharge's resolution of each collision, and the second-order dashpot gives the
+    /// restitution within 0.2 % at 20 steps per contact (docs/physics.md, the time step). With
+    /// this set the last stage keeps the scene's k_n but runs at t_c / steps_per_contact, and
+    /// the discharge then continues at `run.dt`. The least accepted value is set by the
+    /// stability limit of the fill's damping (16.4 at e = 0.3).
+    #[serde(default)]
+    pub steps_per_contact: Option<f64>,
 }
 
 fn default_gas_fraction() -> f64 {
@@ -406,7 +416,7 @@ pub struct Derived {
     /// Simulated time of fill (upper bound) + discharge (upper bounds), s.
     pub simulated_time: f64,
     /// Particle-steps of the run with every phase at its upper bound (the whole fill at the
-    /// scene's Δt), millions.
+    /// last fill stage's Δt, the smallest of the fill), millions.
     pub particle_steps: f64,
     /// The fill's stages, softest first.
     pub fill_stages: Vec<FillStage>,
@@ -534,6 +544,27 @@ impl Scene {
                 return Err(invalid("fill.restitution", e, "0 <= e <= 1"));
             }
         }
+        if let Some(n) = f.steps_per_contact {
+            if !(n.is_finite() && (1.0..=1e4).contains(&n)) {
+                return Err(invalid(
+                    "fill.steps_per_contact",
+                    n,
+                    "1 <= steps_per_contact <= 1e4 (and at least the stability limit of the fill's damping)",
+                ));
+            }
+            let mat = self.fill_material();
+            let m = mat.sphere_mass(p.radius);
+            if mat.contact_times(reduced_mass(m, m)).t_c.is_none() {
+                return Err(invalid(
+                    "fill.steps_per_contact",
+                    n,
+                    &format!(
+                        "only with a contact time, and the fill's restitution e = {} is overdamped (use run.dt)",
+                        mat.restitution
+                    ),
+                ));
+            }
+        }
         let d = &self.discharge;
         positive("discharge.reinsert_below", d.reinsert_below)?;
         non_negative("discharge.transient", d.transient)?;
@@ -627,8 +658,12 @@ impl Scene {
             let pw = mat.contact_times(reduced_mass(m, f64::INFINITY));
             check_time_step(st.dt, &[("particle-particle", pp), ("particle-wall", pw)]).map_err(
                 |e| {
+                    let from = match self.fill.steps_per_contact {
+                        Some(n) => format!("fill.steps_per_contact = {n}: "),
+                        None => String::new(),
+                    };
                     SceneError(format!(
-                        "fill stage {k} (k_n = {:e} N/m, dt = {:e} s): {e}",
+                        "{from}fill stage {k} (k_n = {:e} N/m, dt = {:e} s): {e}",
                         st.kn, st.dt
                     ))
                 },
@@ -637,11 +672,24 @@ impl Scene {
         Ok(())
     }
 
-    /// The fill's stages, softest first; the last one has the scene's k_n and Δt. Stage i of
+    /// The fill's stages, softest first; the last one has the scene's k_n. Stage i of
     /// s = `fill.stages` has k_n / soften^(1 − i/s) and Δt · soften^((1 − i/s)/2), so every stage
-    /// resolves a contact with the same number of steps.
+    /// resolves a contact with the same number of steps: the scene's `run.dt` (the last stage's
+    /// Δt), or, with `fill.steps_per_contact = n`, Δt = t_c / n with t_c the particle–particle
+    /// contact time of the last stage at the fill's restitution.
     pub fn fill_stages(&self) -> Vec<FillStage> {
-        let (kn, dt, soft) = (self.material.kn, self.run.dt, self.fill.soften);
+        let (kn, soft) = (self.material.kn, self.fill.soften);
+        let dt = match self.fill.steps_per_contact {
+            Some(n) => {
+                let mat = self.fill_material();
+                let m = mat.sphere_mass(self.particles.radius);
+                // Overdamped (no contact time): refused by `validate`.
+                mat.contact_times(reduced_mass(m, m))
+                    .t_c
+                    .map_or(self.run.dt, |t_c| t_c / n)
+            }
+            None => self.run.dt,
+        };
         if soft <= 1.0 {
             return vec![FillStage { kn, dt }];
         }
@@ -781,7 +829,9 @@ impl Scene {
             warning: verdict.warning,
             column_height,
             simulated_time,
-            particle_steps: n * simulated_time / self.run.dt / 1e6,
+            particle_steps: n
+                * (self.fill.max_time / stages[stages.len() - 1].dt + discharge_max / self.run.dt)
+                / 1e6,
             fill_steps_per_contact: stages
                 .iter()
                 .map(|st| {
@@ -905,6 +955,61 @@ mod tests {
                 "{e}"
             );
         }
+    }
+
+    /// `fill.steps_per_contact = n` puts every fill stage at n steps per particle–particle
+    /// contact (at the fill's restitution and the stage's stiffness), whatever `run.dt`; the
+    /// stages keep their stiffnesses, so the expected fill cost falls by the ratio of the steps
+    /// per contact exactly (82.5 at the paper's Δt = 1e-6 s with e = 0.3, t_c = 8.25e-5 s).
+    /// Below the stability limit of the fill's damping it is refused, naming the field: at
+    /// e = 0.3 (ζ = 0.358) the least is 16.4 (`a_step_refused_by_the_damped_limit_says_so`).
+    #[test]
+    fn the_fill_can_take_its_own_steps_per_contact() {
+        let path = format!("{}/../../scenes/paper_R09.toml", env!("CARGO_MANIFEST_DIR"));
+        let mut s = Scene::from_file(Path::new(&path)).unwrap();
+        assert_eq!(
+            s.fill.steps_per_contact,
+            Some(20.0),
+            "the paper scenes' setting"
+        );
+        s.fill.steps_per_contact = None;
+        let before = s.derived().unwrap();
+        s.fill.steps_per_contact = Some(20.0);
+        s.validate().unwrap();
+        let after = s.derived().unwrap();
+        assert_eq!(after.fill_stages.len(), 3);
+        for (k, (a, b)) in before
+            .fill_stages
+            .iter()
+            .zip(&after.fill_stages)
+            .enumerate()
+        {
+            assert_eq!(a.kn, b.kn, "stage {k}");
+            assert!(
+                (after.fill_steps_per_contact[k] - 20.0).abs() < 1e-9,
+                "{after:?}"
+            );
+        }
+        assert_eq!(after.fill_stages[2].kn, s.material.kn);
+        let spc = before.fill_steps_per_contact[2];
+        assert!((spc - 82.5).abs() < 0.05, "{spc}");
+        let ratio = before.fill_expected_particle_steps / after.fill_expected_particle_steps;
+        assert!((ratio - spc / 20.0).abs() < 1e-9 * ratio, "{ratio}");
+        // run.dt no longer sets the fill's steps.
+        s.run.dt = 5e-7;
+        assert_eq!(s.derived().unwrap().fill_stages, after.fill_stages);
+        s.fill.steps_per_contact = Some(12.0);
+        let e = s.validate().unwrap_err().0;
+        assert!(
+            e.starts_with("fill.steps_per_contact = 12: fill stage 0") && e.contains("16.4"),
+            "{e}"
+        );
+        s.fill.steps_per_contact = Some(0.5);
+        assert!(s
+            .validate()
+            .unwrap_err()
+            .0
+            .starts_with("invalid fill.steps_per_contact = 0.5: allowed 1 <= steps_per_contact"));
     }
 
     #[test]

@@ -235,6 +235,57 @@ fn staged_fill_stiffens_to_the_scene() {
     std::fs::remove_dir_all(out2).unwrap();
 }
 
+/// `fill.steps_per_contact` runs every fill stage at that many steps per contact of its own
+/// stiffness (at the fill's restitution), and the discharge then at the scene's `run.dt`: the
+/// fill log holds Δt = t_c/20 at k_n and Δt √f at k_n/f, and the particle-steps after the
+/// opening are N (t_end − t_open)/run.dt to within a step per chunk (N is constant under
+/// re-insertion). The settled overlaps are those of the scene's stiffness (bound as in
+/// `staged_fill_stiffens_to_the_scene`).
+#[test]
+fn a_fill_at_its_own_steps_per_contact_opens_at_the_scene_step() {
+    let mut s = micro();
+    s.fill.soften = 16.0;
+    s.fill.stages = 2;
+    s.fill.steps_per_contact = Some(20.0);
+    s.validate().unwrap();
+    let mat = s.fill_material();
+    let m = mat.sphere_mass(s.particles.radius);
+    let t_c = mat
+        .contact_times(dem_core::material::reduced_mass(m, m))
+        .t_c
+        .unwrap();
+    let out = tmp("own-spc");
+    let a = run(&s, &RunOptions::new(&out), false).unwrap();
+    assert_eq!(a["complete"], true, "{}", a["status"]);
+    let stages = a["phases"]["fill_stages"].as_array().unwrap();
+    let dt: Vec<f64> = stages.iter().map(|x| x["dt"].as_f64().unwrap()).collect();
+    let want = [4.0 * t_c / 20.0, 2.0 * t_c / 20.0, t_c / 20.0];
+    for (got, want) in dt.iter().zip(want) {
+        assert!((got / want - 1.0).abs() < 1e-12, "{dt:?} against {want}");
+    }
+    assert!(
+        t_c / 20.0 > 3.0 * s.run.dt,
+        "the test needs a coarser fill step"
+    );
+    let n = s.particles.count as f64;
+    let discharge_steps =
+        (a["particle_steps"].as_f64().unwrap() - a["fill_particle_steps"].as_f64().unwrap()) / n;
+    let span = a["simulated_time_s"].as_f64().unwrap() - a["t_open_s"].as_f64().unwrap();
+    let expected = span / s.run.dt;
+    assert!(
+        (discharge_steps - expected).abs() < 1e-6 * expected + 2.0,
+        "{discharge_steps} steps after the opening, {expected} at run.dt"
+    );
+    let rep = &a["fill"];
+    let p = rep["weight_over_area_pa"].as_f64().unwrap();
+    let d = 2.0 * s.particles.radius;
+    let delta_scale = p * d * d / s.material.kn / s.particles.radius;
+    let worst = rep["max_overlap_over_radius"].as_f64().unwrap();
+    let bound = 2.0 * n.ln() * delta_scale;
+    assert!(worst < bound, "overlap {worst} r_p, bound {bound} r_p");
+    std::fs::remove_dir_all(out).unwrap();
+}
+
 /// `fill.soft_ke_threshold` ends the softened stages at their own, lower threshold and the last
 /// one at `fill.ke_threshold`: each stage's logged kinetic energy is below its threshold, and
 /// the first stage ends no earlier than with the scene's threshold alone (the two fills are the
