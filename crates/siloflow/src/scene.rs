@@ -170,15 +170,17 @@ pub struct FillSection {
     /// and the discharge's re-insertion pours onto them anyway.
     #[serde(default)]
     pub settle_below_top: f64,
-    /// Largest sinking speed of the settled column, m/s (default 0: not tested). The column is
-    /// cut into layers 10 d thick from the plate up to `settle_below_top` under the highest
-    /// sphere, and the last stage ends only once no layer's mean vertical velocity is below
-    /// −`max_sink_speed`. The kinetic energy alone can pass while the upper column is still
-    /// compacting as a whole: in the 8192-sphere analogue of the paper's column
+    /// Largest speed of the settled column as a whole, m/s (default 0: not tested). The column
+    /// is cut into layers 10 d thick from the plate up to `settle_below_top` under the highest
+    /// sphere, and the last stage ends only once no layer's mean vertical velocity exceeds
+    /// `max_layer_speed` in magnitude, up or down. The kinetic energy alone can pass while the
+    /// column still moves as a whole: in the 8192-sphere analogue of the paper's column
     /// (`results/paper_R09_fill_attempt/`) the layers at 3–4.5 m were sinking at 4–7 cm/s when
-    /// the mean kinetic energy reached 1e-4 J per particle.
-    #[serde(default)]
-    pub max_sink_speed: f64,
+    /// the mean kinetic energy reached 1e-4 J per particle, and in the paper's column itself the
+    /// layers at 2–4 m were rising at 1.3–2.7 cm/s, springing back after the last stiffening.
+    /// (Read under its former name `max_sink_speed` too, which tested sinking only.)
+    #[serde(default, alias = "max_sink_speed")]
+    pub max_layer_speed: f64,
     /// Steps per particle–particle contact of every fill stage, at the fill's restitution
     /// (default: none, and stage i takes the scene's Δt scaled by √f_i, so it keeps the scene's
     /// steps per contact). The fill only has to bring a packing to rest; it does not need the
@@ -425,7 +427,7 @@ pub struct Derived {
     /// Expected simulated time of the fill, s: the first stage settles in about 1.75 free-fall
     /// times of the gas's top onto the column (measured: 1.64 s on the paper scene, 0.65 s on the
     /// tiny one), each stiffening stage takes its `stage_time`, and the last one as long again as
-    /// the column's compaction after it (0.63 √(H/g), or 1.15 √(H/g) with `fill.max_sink_speed`;
+    /// the column's compaction after it (0.63 √(H/g), or 1.15 √(H/g) with `fill.max_layer_speed`;
     /// measured on one 4.4 m column).
     pub fill_expected_time: f64,
     /// Expected particle-steps of the fill, millions.
@@ -521,7 +523,7 @@ impl Scene {
         }
         non_negative("fill.gas_speed", f.gas_speed)?;
         non_negative("fill.settle_below_top", f.settle_below_top)?;
-        non_negative("fill.max_sink_speed", f.max_sink_speed)?;
+        non_negative("fill.max_layer_speed", f.max_layer_speed)?;
         positive("fill.ke_threshold", f.ke_threshold)?;
         if let Some(t) = f.soft_ke_threshold {
             positive("fill.soft_ke_threshold", t)?;
@@ -773,7 +775,7 @@ impl Scene {
         // 0.63 and 1.15 free-fall times √(H/g) of the column; scaled so for others.
         let compaction = if stages.len() > 1 {
             let t_h = (column_height / g.max(1e-300)).sqrt();
-            if self.fill.max_sink_speed > 0.0 {
+            if self.fill.max_layer_speed > 0.0 {
                 1.15 * t_h
             } else {
                 0.63 * t_h

@@ -289,8 +289,8 @@ fn a_fill_at_its_own_steps_per_contact_opens_at_the_scene_step() {
 /// `fill.soft_ke_threshold` ends the softened stages at their own, lower threshold and the last
 /// one at `fill.ke_threshold`: each stage's logged kinetic energy is below its threshold, and
 /// the first stage ends no earlier than with the scene's threshold alone (the two fills are the
-/// same trajectory until the looser one stops). `fill.max_sink_speed` holds the last stage until
-/// no layer of the column sinks faster.
+/// same trajectory until the looser one stops). `fill.max_layer_speed` holds the last stage until
+/// no layer of the column moves faster, up or down.
 #[test]
 fn the_settling_tests_hold_each_stage_until_met() {
     let mut s = micro();
@@ -310,22 +310,22 @@ fn the_settling_tests_hold_each_stage_until_met() {
     assert!(ke(&stages[2]) < s.fill.ke_threshold, "{stages:?}");
     let end0 = |f: &serde_json::Value| f["stages"][0]["t_end"].as_f64().unwrap();
     assert!(end0(&strict) >= end0(&loose));
-    // With fill.max_sink_speed the last stage also waits for the column to stop sinking: a
+    // With fill.max_layer_speed the last stage also waits for the column to stop moving: a
     // tenth of what the looser fill ended with, so the test cannot pass by chance.
-    let sink = |f: &serde_json::Value| f["stages"][2]["sink_speed_m_s"].as_f64().unwrap();
+    let sink = |f: &serde_json::Value| f["stages"][2]["layer_speed_m_s"].as_f64().unwrap();
     let loose_sink = sink(&loose);
     assert!(loose_sink > 0.0, "{loose}");
     assert_eq!(
-        loose["report"]["sink_speed_m_s"],
-        loose["stages"][2]["sink_speed_m_s"]
+        loose["report"]["layer_speed_m_s"],
+        loose["stages"][2]["layer_speed_m_s"]
     );
     s.fill.soft_ke_threshold = None;
-    s.fill.max_sink_speed = 0.1 * loose_sink;
+    s.fill.max_layer_speed = 0.1 * loose_sink;
     s.validate().unwrap();
     let c = tmp("soft-c");
     let rest = fill(&s, &RunOptions::new(&c), false).unwrap();
     assert_eq!(rest["complete"], true, "{}", rest["status"]);
-    assert!(sink(&rest) < s.fill.max_sink_speed, "{}", rest["stages"]);
+    assert!(sink(&rest) < s.fill.max_layer_speed, "{}", rest["stages"]);
     let end = |f: &serde_json::Value| f["stages"][2]["t_end"].as_f64().unwrap();
     assert!(end(&rest) > end(&loose));
     std::fs::remove_dir_all(c).unwrap();

@@ -181,11 +181,13 @@ pub fn settling_energy(sim: &Simulation, below_top: f64) -> f64 {
     }
 }
 
-/// The fastest sinking of the column, m/s (≥ 0): the largest −⟨v_z⟩ over layers
+/// The fastest motion of the column as a whole, m/s (≥ 0): the largest |⟨v_z⟩| over layers
 /// `layer` thick from the plate (z = 0) up to `below_top` under the highest centre, each layer
 /// with at least 10 spheres (0 with none). A column whose kinetic energy has fallen can still be
-/// compacting as a whole: then every layer moves down together, the faster the higher.
-pub fn sink_speed(sim: &Simulation, below_top: f64, layer: f64) -> f64 {
+/// compacting as a whole, every layer moving down together, the faster the higher; or, just
+/// after a stiffening has shrunk its overlaps, expanding, every layer moving up (on the paper's
+/// column, 2.7 cm/s at 3–3.5 m, 0.1 s after the last stiffening).
+pub fn layer_speed(sim: &Simulation, below_top: f64, layer: f64) -> f64 {
     let p = sim.particles();
     if p.is_empty() || layer.is_nan() || layer <= 0.0 {
         return 0.0;
@@ -207,7 +209,7 @@ pub fn sink_speed(sim: &Simulation, below_top: f64, layer: f64) -> f64 {
     sum.iter()
         .zip(&count)
         .filter(|(_, &c)| c >= 10)
-        .map(|(s, &c)| -s / c as f64)
+        .map(|(s, &c)| (s / c as f64).abs())
         .fold(0.0, f64::max)
 }
 
@@ -226,9 +228,9 @@ pub struct StageLog {
     pub t_end: f64,
     /// Kinetic energy per particle at its end, J.
     pub ke_per_particle: f64,
-    /// The column's fastest sinking at its end ([`sink_speed`]), m/s.
-    #[serde(default)]
-    pub sink_speed_m_s: f64,
+    /// The column's fastest layer, up or down, at its end ([`layer_speed`]), m/s.
+    #[serde(default, alias = "sink_speed_m_s")]
+    pub layer_speed_m_s: f64,
     /// Largest overlap at its end over the smaller radius.
     pub max_overlap_over_radius: f64,
     /// Wall-clock time spent in it, s.
@@ -330,7 +332,7 @@ pub fn report(sim: &Simulation, scene: &Scene) -> serde_json::Value {
         "bulk_region": {"radius_m": r_core, "z_m": [z_lo, z_hi]},
         "coordination_number": 2.0 * pair_contacts as f64 / n.max(1) as f64,
         "max_overlap_over_radius": sim.max_overlap_ratio(),
-        "sink_speed_m_s": sink_speed(sim, scene.fill.settle_below_top, 20.0 * r),
+        "layer_speed_m_s": layer_speed(sim, scene.fill.settle_below_top, 20.0 * r),
         "bottom_pressure_pa": measured,
         "janssen_k": k,
         "janssen_saturation_pa": nan(p_sat),
@@ -454,6 +456,45 @@ mod tests {
         assert!((settling_energy(&sim, 0.0) - all).abs() <= 1e-12 * all);
         // A margin deeper than the column counts everything again (nothing would be left).
         assert_eq!(settling_energy(&sim, 5.0), settling_energy(&sim, 0.0));
+    }
+
+    /// The layer test sees a column moving as a whole either way: 12 spheres at z in
+    /// [0.1, 0.16) m (in the first layer, 20 r_p = 0.3125 m thick for r = 1/64 m) rising
+    /// at mean 0.03 m/s is caught like one sinking at 0.03 m/s; a layer of fewer than 10 is
+    /// left out, and so is what lies within `below_top` of the highest sphere.
+    #[test]
+    fn the_layer_speed_sees_rising_and_sinking_layers() {
+        let s = tiny("random", 0.3, 0.0);
+        let r = s.particles.radius;
+        let layer = 20.0 * r;
+        let speed_of = |vz: &dyn Fn(usize) -> f64, extra: usize| {
+            let cfg = dem_core::SceneConfig::new(s.material.material(), 1e-5);
+            let mut sim = Simulation::new(cfg, 1).unwrap();
+            let mut at: Vec<ParticleInit> = (0..12 + extra)
+                .map(|k| {
+                    let z = if k < 12 { 0.1 + 0.005 * k as f64 } else { 0.5 };
+                    ParticleInit {
+                        velocity: Vec3::new(0.0, 0.0, vz(k)),
+                        ..ParticleInit::at_rest(Vec3::new(0.04 * k as f64 - 0.3, 0.0, z), r)
+                    }
+                })
+                .collect();
+            // The top sphere, 0.2 m above the rest: out of the test at below_top = 0.1 m.
+            at.push(ParticleInit {
+                velocity: Vec3::new(0.0, 0.0, -5.0),
+                ..ParticleInit::at_rest(Vec3::new(0.0, 0.0, 0.7), r)
+            });
+            sim.add_particles(&at).unwrap();
+            layer_speed(&sim, 0.1, layer)
+        };
+        // Mean +0.03 m/s, with a spread (alternately 0.01 and 0.05).
+        let up = speed_of(&|k| if k % 2 == 0 { 0.01 } else { 0.05 }, 0);
+        assert!((up - 0.03).abs() < 1e-15, "{up}");
+        let down = speed_of(&|k| if k % 2 == 0 { -0.01 } else { -0.05 }, 0);
+        assert!((down - 0.03).abs() < 1e-15, "{down}");
+        // Three more at z = 0.5 m (a layer of 3 spheres, not counted) moving fast.
+        let few = speed_of(&|k| if k < 12 { 0.0 } else { 1.0 }, 3);
+        assert_eq!(few, 0.0);
     }
 
     #[test]

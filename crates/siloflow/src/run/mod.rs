@@ -936,12 +936,13 @@ impl<'a> Driver<'a> {
                 .soft_ke_threshold
                 .unwrap_or(scene.fill.ke_threshold)
         };
-        let sink = fill::sink_speed(
+        let sink = fill::layer_speed(
             &self.sim,
             scene.fill.settle_below_top,
             20.0 * scene.particles.radius,
         );
-        let at_rest = !last || scene.fill.max_sink_speed <= 0.0 || sink < scene.fill.max_sink_speed;
+        let at_rest =
+            !last || scene.fill.max_layer_speed <= 0.0 || sink < scene.fill.max_layer_speed;
         let settled = ke < threshold
             && at_rest
             && if first {
@@ -960,7 +961,7 @@ impl<'a> Driver<'a> {
                 t_start: self.st.stage_start,
                 t_end: now,
                 ke_per_particle: ke,
-                sink_speed_m_s: sink,
+                layer_speed_m_s: sink,
                 max_overlap_over_radius: overlap,
                 wall_time_s: self.st.log.wall_fill_s
                     - self.st.log.fill.iter().map(|l| l.wall_time_s).sum::<f64>(),
@@ -972,7 +973,7 @@ impl<'a> Driver<'a> {
                 self.st.phase = Phase::Fill { stage: stage + 1 };
                 self.st.stage_start = now;
                 self.progress.log(format!(
-                    "fill stage {stage} settled at t = {now:.3} s (kinetic energy {ke:.2e} J per particle, sinking at {sink:.1e} m/s); ramping to k_n = {:.3e} N/m, dt = {:.3e} s over {} s",
+                    "fill stage {stage} settled at t = {now:.3} s (kinetic energy {ke:.2e} J per particle, layers moving at most {sink:.1e} m/s); ramping to k_n = {:.3e} N/m, dt = {:.3e} s over {} s",
                     next.kn, next.dt, scene.fill.stage_time
                 ));
             } else {
@@ -980,8 +981,8 @@ impl<'a> Driver<'a> {
             }
         } else if now >= scene.fill.max_time {
             return Err(RunError::Failed(format!(
-                "the column did not settle: kinetic energy {ke:.3e} J per particle, sinking at {sink:.2e} m/s, after fill.max_time = {} s (thresholds fill.ke_threshold = {:e} J, fill.max_sink_speed = {} m/s)",
-                scene.fill.max_time, scene.fill.ke_threshold, scene.fill.max_sink_speed
+                "the column did not settle: kinetic energy {ke:.3e} J per particle, fastest layer {sink:.2e} m/s, after fill.max_time = {} s (thresholds fill.ke_threshold = {:e} J, fill.max_layer_speed = {} m/s)",
+                scene.fill.max_time, scene.fill.ke_threshold, scene.fill.max_layer_speed
             )));
         }
         Ok(())
