@@ -10,7 +10,11 @@
 //! For each thread count it runs `--time` simulated seconds (default 0.01 s) and prints the
 //! run's particle-steps per second (from its `run.json`: the whole segment, restore included),
 //! the parallel efficiency against the first thread count given, and the run's timing breakdown
-//! (`timing` in `run.json`) as percentages of its wall time.
+//! (`timing` in `run.json`) as percentages of its wall time. With `--from`, it then runs the
+//! engine alone ([`run::open_engine`]: the same state, configuration and number of steps, with
+//! no crossings, re-insertion, guard or outputs) and prints the run's throughput over the
+//! engine's: the driver's cost. Within 0.01 s of the opening no sphere falls as far as the
+//! re-insertion depth, so both follow the same trajectory.
 //!
 //! Usage: `cargo bench -p siloflow --bench discharge -- (--from DIR | --resume DIR)
 //!        [--scene FILE] [--threads 1,2] [--time T]`
@@ -95,6 +99,7 @@ fn main() {
     println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     let root = workspace(PathBuf::from("target/bench-discharge"));
     let mut base: Option<(usize, f64)> = None;
+    let mut against_engine = Vec::new();
     for &t in &threads {
         let out = root.join(format!("threads{t}"));
         let _ = std::fs::remove_dir_all(&out);
@@ -130,5 +135,22 @@ fn main() {
             v["timing"]["relocations_in_place"],
             v["timing"]["relocations_rebuilt"],
         );
+        if !resuming {
+            let mut sim = run::open_engine(&scene, &dir, t).unwrap_or_else(|e| panic!("{e}"));
+            let steps = (time / scene.run.dt).round() as u64;
+            let clock = std::time::Instant::now();
+            sim.step(steps).unwrap_or_else(|e| panic!("{e}"));
+            let engine =
+                (steps * sim.particles().len() as u64) as f64 / clock.elapsed().as_secs_f64();
+            against_engine.push((t, rate, engine));
+        }
+    }
+    if !against_engine.is_empty() {
+        println!();
+        println!("| threads | the run (particle-steps/s) | the engine alone, same state and steps | run / engine |");
+        println!("|---|---|---|---|");
+        for (t, run, engine) in against_engine {
+            println!("| {t} | {run:.3e} | {engine:.3e} | {:.3} |", run / engine);
+        }
     }
 }

@@ -631,6 +631,27 @@ pub fn run_from(
     Driver::new(scene, opts, threads, st, sim).drive()
 }
 
+/// The engine alone at the opening of the settled state in `settled`, configured as a run's
+/// discharge starts from it (the scene's open outlet, material and Δt), without the driver: no
+/// crossings, re-insertion, guard or outputs. For benchmarks that compare a run's throughput
+/// with the engine's on the same state (`benches/discharge.rs`).
+pub fn open_engine(scene: &Scene, settled: &Path, threads: usize) -> Result<Simulation, RunError> {
+    check_threads(threads)?;
+    let (s, engine): (Settled, EngineState) =
+        checkpoint::read(&settled.join(SETTLED_STATE), "open the settled state")?;
+    if let Some(why) = fill_mismatch(&s.scene, scene) {
+        return Err(RunError::Input(format!(
+            "cannot open the settled state in {}: {why}",
+            settled.display()
+        )));
+    }
+    Ok(Simulation::from_state(
+        engine_config(scene, Phase::Transient, None),
+        threads,
+        &engine,
+    )?)
+}
+
 /// The first field that differs between the fill-relevant parts of two scenes, as
 /// "field = a here, b there".
 fn fill_mismatch(filled: &Scene, scene: &Scene) -> Option<String> {
@@ -1123,6 +1144,7 @@ impl<'a> Driver<'a> {
             injected: 0.0,
             error: None,
             interrupt: self.opts.interrupt.as_deref(),
+            lowest: f64::NEG_INFINITY,
         };
         let stepped = self.sim.step_observed(steps, &mut obs);
         let (injected, error) = (obs.injected, obs.error.take());
