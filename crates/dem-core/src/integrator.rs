@@ -15,6 +15,7 @@
 //! updated when torques exist (`FRICTION`).
 
 use crate::particles::Vec3;
+use crate::simulation::PlaneCandidate;
 use nalgebra::UnitQuaternion;
 
 /// Slices of the particle arrays for one chunk of particles.
@@ -34,16 +35,48 @@ pub(crate) struct KickDrift<'a> {
     pub dw: &'a mut [Vec3],
 }
 
+/// How much wider than the bare bounds the drift's test of a watched plane is, m: the observer
+/// repeats the exact test with its own acceleration (F times its own 1/m), which may differ from
+/// the engine's in the last place; 1e-9 m is far beyond that rounding.
+pub(crate) const WATCH_MARGIN: f64 = 1e-9;
+
 /// First half kick, drift and rotation for one chunk; returns the largest squared displacement
-/// since the last neighbour-list build (m²).
+/// since the last neighbour-list build (m²) and, with `WATCH`, the lowest height any particle of
+/// the chunk can reach within the step, m.
+///
+/// With `WATCH`, the same pass tests each particle against the plane z = `z0`: with h = z − z0
+/// at the start of the step, the drift moves the centre along z(s) − z0 = h + v s + ½ a s², which
+/// for s ∈ [0, Δt] lies within [h + Δt·min(v, 0) + ½Δt²·min(a, 0), h + Δt·max(v, 0) + ½Δt²·max(a, 0)].
+/// Every particle whose range reaches the plane (widened by [`WATCH_MARGIN`]) is pushed on
+/// `watched` with its start-of-step state, in storage order (`first` is the chunk's first index).
 #[inline]
-pub(crate) fn kick_drift<const FRICTION: bool, const ORIENT: bool>(
+pub(crate) fn kick_drift<const FRICTION: bool, const ORIENT: bool, const WATCH: bool>(
     c: KickDrift<'_>,
     dt: f64,
-) -> f64 {
+    z0: f64,
+    first: usize,
+    watched: &mut Vec<PlaneCandidate>,
+) -> (f64, f64) {
     let half = 0.5 * dt;
     let mut max_d2 = 0.0f64;
+    let mut lowest = f64::INFINITY;
     for k in 0..c.pos.len() {
+        if WATCH {
+            let (x, v, f) = (c.pos[k], c.vel[k], c.force[k]);
+            let a = f.z * c.inv_mass[k];
+            let down = dt * v.z.min(0.0) + half * dt * a.min(0.0);
+            let up = dt * v.z.max(0.0) + half * dt * a.max(0.0);
+            lowest = lowest.min(x.z + down);
+            let h = x.z - z0;
+            if h + down <= WATCH_MARGIN && h + up >= -WATCH_MARGIN {
+                watched.push(PlaneCandidate {
+                    index: first + k,
+                    position: x,
+                    velocity: v,
+                    force: f,
+                });
+            }
+        }
         let dv = c.force[k] * (c.inv_mass[k] * half);
         c.dv[k] = dv;
         let v = c.vel[k] + dv;
@@ -62,7 +95,7 @@ pub(crate) fn kick_drift<const FRICTION: bool, const ORIENT: bool>(
             c.orientation[k] = UnitQuaternion::new_normalize(q.into_inner());
         }
     }
-    max_d2
+    (max_d2, lowest)
 }
 
 /// Second half kick, v(t+Δt) = v(t+Δt/2) + F(t+Δt)/m · Δt/2.

@@ -35,8 +35,8 @@ pub use material::{ContactTimes, Material};
 pub use overlap::{OverlapPolicy, RelaxReport};
 pub use particles::{Particles, Vec3};
 pub use simulation::{
-    BroadPhaseStats, ContactRecord, Energy, Health, NonFiniteValue, ParticleInit, Relocation,
-    Safeguards, SceneConfig, Simulation, StepObserver,
+    BroadPhaseStats, ContactRecord, Energy, Health, NonFiniteValue, ParticleInit, PlaneCandidate,
+    PlaneWatch, Relocation, Safeguards, SceneConfig, Simulation, StepObserver,
 };
 pub use state::EngineState;
 pub use timing::StepTimings;

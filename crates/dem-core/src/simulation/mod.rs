@@ -232,6 +232,8 @@ pub struct Simulation {
     threads: usize,
     pool: Option<rayon::ThreadPool>,
     scratch: Scratch,
+    /// What the last drift found about the observer's watched plane.
+    watch: PlaneWatch,
     stats: BroadPhaseStats,
     /// History to restore at the next rebuild instead of the current lists' (set by
     /// [`Simulation::from_state`]).
@@ -288,6 +290,7 @@ impl Simulation {
             threads,
             pool,
             scratch: Scratch::default(),
+            watch: PlaneWatch::default(),
             stats: BroadPhaseStats::default(),
             pending_history: None,
             guards: Safeguards::default(),
@@ -718,14 +721,23 @@ impl Simulation {
         }
         let interval = self.guards.health_interval;
         let mut moves: Vec<Relocation> = Vec::new();
+        let watched = observer.watched_plane();
         let mut clock = Instant::now();
         for taken in 0..n {
-            observer.before_step(&self.particles, self.time(), self.cfg.dt);
+            let start = self.time();
+            observer.before_step(&self.particles, start, self.cfg.dt);
             timing::lap(&mut clock, &mut self.timings.observe_before_s);
             let half_skin = 0.5 * self.list.skin;
             let half_skin2 = half_skin * half_skin;
-            let max_d2 = self.kick_drift::<F, O>();
+            let max_d2 = match watched {
+                Some(z0) => self.kick_drift::<F, O, true>(z0),
+                None => self.kick_drift::<F, O, false>(0.0),
+            };
             timing::lap(&mut clock, &mut self.timings.integrate_s);
+            if watched.is_some() {
+                observer.drifted(&self.particles, &self.watch, start, self.cfg.dt);
+                timing::lap(&mut clock, &mut self.timings.observe_before_s);
+            }
             if !self.list_valid || max_d2 > half_skin2 {
                 self.guarded_rebuild(true)?;
                 timing::lap(&mut clock, &mut self.timings.neighbor_s);
@@ -754,13 +766,18 @@ impl Simulation {
         Ok(n)
     }
 
-    fn kick_drift<const F: bool, const O: bool>(&mut self) -> f64 {
+    /// The first half kick and the drift; with `W`, also the particles whose path may reach the
+    /// plane z = `z0` within the step, into `self.watch` ([`StepObserver::watched_plane`]).
+    /// Returns the largest squared displacement since the last build, m².
+    fn kick_drift<const F: bool, const O: bool, const W: bool>(&mut self, z0: f64) -> f64 {
         let dt = self.cfg.dt;
         let ref_pos: &[Vec3] = if self.list_valid { &self.ref_pos } else { &[] };
         let p = &mut self.particles;
         let (dv, dw) = self.scratch.half_kicks_for_drift(p.len(), F);
+        let watch = &mut self.watch;
+        watch.candidates.clear();
         if self.threads == 1 {
-            return integrator::kick_drift::<F, O>(
+            let (d2, lowest) = integrator::kick_drift::<F, O, W>(
                 integrator::KickDrift {
                     pos: &mut p.pos,
                     vel: &mut p.vel,
@@ -775,7 +792,12 @@ impl Simulation {
                     dw,
                 },
                 dt,
+                z0,
+                0,
+                &mut watch.candidates,
             );
+            watch.lowest = lowest;
+            return d2;
         }
         let n = p.len();
         let b: Vec<usize> = (0..n).step_by(CHUNK).chain(std::iter::once(n)).collect();
@@ -805,10 +827,30 @@ impl Simulation {
                 }
             })
             .collect();
-        tasks
+        if !W {
+            return tasks
+                .into_par_iter()
+                .map(|t| integrator::kick_drift::<F, O, false>(t, dt, z0, 0, &mut Vec::new()).0)
+                .reduce(|| 0.0, f64::max);
+        }
+        let pieces: Vec<(f64, f64, Vec<PlaneCandidate>)> = tasks
             .into_par_iter()
-            .map(|t| integrator::kick_drift::<F, O>(t, dt))
-            .reduce(|| 0.0, f64::max)
+            .enumerate()
+            .map(|(c, t)| {
+                let mut found = Vec::new();
+                let (d2, lowest) =
+                    integrator::kick_drift::<F, O, true>(t, dt, z0, b[c], &mut found);
+                (d2, lowest, found)
+            })
+            .collect();
+        let mut max_d2 = 0.0f64;
+        watch.lowest = f64::INFINITY;
+        for (d2, lowest, found) in pieces {
+            max_d2 = max_d2.max(d2);
+            watch.lowest = watch.lowest.min(lowest);
+            watch.candidates.extend(found);
+        }
+        max_d2
     }
 
     fn kick(&mut self) {
@@ -1025,6 +1067,31 @@ pub struct Relocation {
     pub velocity: Vec3,
 }
 
+/// A particle whose path within a step may reach the plane an observer watches
+/// ([`StepObserver::watched_plane`]), with its state at the start of that step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlaneCandidate {
+    /// Storage index.
+    pub index: usize,
+    /// Position at the start of the step, m.
+    pub position: Vec3,
+    /// Velocity at the start of the step, m/s.
+    pub velocity: Vec3,
+    /// Force at the start of the step, the one the step applies, N.
+    pub force: Vec3,
+}
+
+/// What the drift of one step found about a watched plane.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct PlaneWatch {
+    /// The particles whose path within the step may reach the plane, in storage order: a
+    /// superset of those that cross it (the bounds of `integrator::kick_drift`, widened by 1e-9 m).
+    pub candidates: Vec<PlaneCandidate>,
+    /// The lowest height any particle can reach within the step, min over the particles of
+    /// z + Δt·min(v_z, 0) + ½Δt²·min(a_z, 0), m (+∞ with none).
+    pub lowest: f64,
+}
+
 /// Per-step work that runs inside the engine loop ([`Simulation::step_observed`]): measuring
 /// (e.g. outlet crossings from the start-of-step state) and re-inserting particles, without
 /// returning to the caller between steps.
@@ -1033,6 +1100,22 @@ pub trait StepObserver: Send {
     /// acting, which velocity Verlet applies over the step), its time (s) and Δt (s).
     #[inline(always)]
     fn before_step(&mut self, _particles: &Particles, _time: f64, _dt: f64) {}
+
+    /// A horizontal plane z = z0 to watch, m (default: none). The engine's drift then finds, in
+    /// the same parallel pass over the particles, those whose path within the step may reach it,
+    /// and hands them to [`StepObserver::drifted`]: a measurement at the plane costs no pass of
+    /// its own over every particle. Asked once per [`Simulation::step_observed`] call.
+    #[inline(always)]
+    fn watched_plane(&self) -> Option<f64> {
+        None
+    }
+
+    /// After the drift of a step that started at `time` (s) with step `dt` (s), when a plane is
+    /// watched: `watch` holds the particles that may reach it, with their start-of-step state,
+    /// and the lowest height any particle can reach in the step. `particles` is the state after
+    /// the drift (ids and storage order as at the start of the step).
+    #[inline(always)]
+    fn drifted(&mut self, _particles: &Particles, _watch: &PlaneWatch, _time: f64, _dt: f64) {}
 
     /// After a step, at time `time` (s): push relocations into `moves` (applied at once, in
     /// order), and return false to stop the loop after this step.

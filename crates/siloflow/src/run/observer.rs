@@ -7,29 +7,26 @@
 //!   re-inserted onto the free surface ([`super::reinsert`]), with the energy that puts in booked
 //!   for the guard.
 //!
-//! Both would be serial passes over every sphere, each step, beside the engine's parallel ones.
-//! The crossing scan runs in parallel pieces on the engine's own thread pool (the loop runs
-//! inside it, so this costs a fork–join of running workers, not a wake-up), its pieces' crossings
-//! handed on in storage order, so the table is the same whatever the thread count. The same scan
-//! bounds the lowest height any sphere can reach within the step, and the fallen-sphere scan is
-//! skipped whenever that bound lies above the re-insertion depth.
+//! Neither makes a pass of its own over every sphere. The observer watches the outlet plane
+//! ([`StepObserver::watched_plane`]): the engine's parallel drift, which reads each sphere's
+//! start-of-step state anyway, lists the few whose path within the step may reach the plane, in
+//! storage order, and bounds the lowest height any sphere can reach. The observer then runs the
+//! exact crossing test on that list ([`candidate_crossings`]), which gives the crossings a scan of
+//! every sphere ([`step_crossings`]) gives, in the same order; and the fallen-sphere scan is
+//! skipped whenever the bound lies above the re-insertion depth.
 
 use super::reinsert::Surface;
 use super::{CrossingRec, RunError};
 use crate::rng::Rng;
-use dem_core::{Particles, Relocation, StepObserver, Vec3};
+use dem_core::{Particles, PlaneCandidate, PlaneWatch, Relocation, StepObserver, Vec3};
 use dem_sampling as ds;
-use rayon::prelude::*;
 use std::sync::atomic::{AtomicBool, Ordering};
 
-/// Spheres per piece of the parallel crossing scan.
-const SCAN_PIECE: usize = 4096;
-
-/// How far above the re-insertion depth the crossing scan's bound on the lowest end-of-step
-/// height must lie for the fallen-sphere scan to be skipped, m. The bound,
-/// z + Δt·min(v_z, 0) + ½Δt²·min(a_z, 0), and the engine's drift, z + Δt(v_z + ½Δt a_z), are the
-/// same parabola evaluated in another order; they differ by a few units in the last place of z
-/// (1e-15 m at z ~ 5 m), far below this.
+/// How far above the re-insertion depth the drift's bound on the lowest height of the step must
+/// lie for the fallen-sphere scan to be skipped, m. The bound, z + Δt·min(v_z, 0) +
+/// ½Δt²·min(a_z, 0), and the drift, z + Δt(v_z + ½Δt a_z), are the same parabola evaluated in
+/// another order; they differ by a few units in the last place of z (1e-15 m at z ~ 5 m), far
+/// below this.
 const DEPTH_MARGIN: f64 = 1e-9;
 
 /// Stops the loop when the interrupt flag is raised (used where nothing else is observed).
@@ -71,22 +68,27 @@ pub struct Discharge<'a> {
     pub error: Option<RunError>,
     /// Raised by another thread to stop at the next step.
     pub interrupt: Option<&'a AtomicBool>,
-    /// The lowest height any sphere can reach within the current step, from the crossing scan
-    /// before it, m (−∞ when not known: the fallen-sphere scan then runs). Start it at −∞.
+    /// The lowest height any sphere can reach within the current step, from the engine's drift
+    /// ([`PlaneWatch::lowest`]), m (−∞ when not known: the fallen-sphere scan then runs). Start
+    /// it at −∞.
     pub lowest: f64,
 }
 
 impl StepObserver for Discharge<'_> {
-    fn before_step(&mut self, p: &Particles, time: f64, dt: f64) {
+    fn watched_plane(&self) -> Option<f64> {
+        self.plane.as_ref().map(|p| p.z0())
+    }
+
+    fn drifted(&mut self, p: &Particles, watch: &PlaneWatch, time: f64, dt: f64) {
         let Some(plane) = &self.plane else { return };
         if self.error.is_some() {
             return;
         }
         let crossings = &mut *self.crossings;
-        match step_crossings(p, time, dt, plane, self.inv_mass, |c| {
+        match candidate_crossings(p, &watch.candidates, time, dt, plane, self.inv_mass, |c| {
             crossings.push((&c).into())
         }) {
-            Ok(lowest) => self.lowest = lowest,
+            Ok(()) => self.lowest = watch.lowest,
             Err(e) => self.error = Some(e),
         }
     }
@@ -128,9 +130,9 @@ impl StepObserver for Discharge<'_> {
 /// Spheres of one mass (`inv_mass`, 1/kg).
 ///
 /// Returns the lowest height any sphere can reach within the step, min over the spheres of
-/// z + Δt·min(v_z, 0) + ½Δt²·min(a_z, 0), m (+∞ with no spheres). The scan runs in pieces of
-/// [`SCAN_PIECE`] spheres on the current rayon pool, and `found` sees the crossings in storage
-/// order, as a serial scan gives them; on an error, those of the spheres before it.
+/// z + Δt·min(v_z, 0) + ½Δt²·min(a_z, 0), m (+∞ with no spheres). The run's observer does not
+/// call this scan of every sphere: it lets the engine's drift pick the candidates
+/// ([`candidate_crossings`]), which gives the same crossings.
 pub fn step_crossings(
     p: &Particles,
     time: f64,
@@ -141,56 +143,74 @@ pub fn step_crossings(
 ) -> Result<f64, RunError> {
     let step = ds::Step::new(time, dt)?;
     let z0 = plane.z0();
-    let scan = |lo: usize| {
-        let mut out = Vec::new();
-        let mut lowest = f64::INFINITY;
-        for k in lo..(lo + SCAN_PIECE).min(p.len()) {
-            let (x, v) = (p.pos[k], p.vel[k]);
-            let h = x.z - z0;
-            let a = p.force[k] * inv_mass;
-            let down = dt * v.z.min(0.0) + 0.5 * dt * dt * a.z.min(0.0);
-            lowest = lowest.min(x.z + down);
-            let stays = if h > 0.0 {
-                h + down > 0.0
-            } else {
-                h + dt * v.z.max(0.0) + 0.5 * dt * dt * a.z.max(0.0) <= 0.0
-            };
-            if stays {
-                continue;
-            }
-            match ds::crossings_in_step(
-                plane,
-                &step,
-                p.id[k] as u64,
-                &[x.x, x.y, x.z],
-                &[v.x, v.y, v.z],
-                &[a.x, a.y, a.z],
-            ) {
-                Ok(cs) => out.extend(cs),
-                Err(e) => return (out, lowest, Some(RunError::from(e))),
-            }
-        }
-        (out, lowest, None)
-    };
-    let pieces: Vec<_> = if p.len() <= SCAN_PIECE {
-        vec![scan(0)]
-    } else {
-        (0..p.len())
-            .step_by(SCAN_PIECE)
-            .collect::<Vec<_>>()
-            .into_par_iter()
-            .map(scan)
-            .collect()
-    };
     let mut lowest = f64::INFINITY;
-    for (cs, low, err) in pieces {
-        cs.into_iter().for_each(&mut found);
-        if let Some(e) = err {
-            return Err(e);
+    for k in 0..p.len() {
+        let (x, v) = (p.pos[k], p.vel[k]);
+        let h = x.z - z0;
+        let a = p.force[k] * inv_mass;
+        let down = dt * v.z.min(0.0) + 0.5 * dt * dt * a.z.min(0.0);
+        lowest = lowest.min(x.z + down);
+        let stays = if h > 0.0 {
+            h + down > 0.0
+        } else {
+            h + dt * v.z.max(0.0) + 0.5 * dt * dt * a.z.max(0.0) <= 0.0
+        };
+        if stays {
+            continue;
         }
-        lowest = lowest.min(low);
+        for c in ds::crossings_in_step(
+            plane,
+            &step,
+            p.id[k] as u64,
+            &[x.x, x.y, x.z],
+            &[v.x, v.y, v.z],
+            &[a.x, a.y, a.z],
+        )? {
+            found(c);
+        }
     }
     Ok(lowest)
+}
+
+/// The crossings of the outlet plane among the drift's `candidates` (their start-of-step state,
+/// [`PlaneWatch`]), by the test of [`step_crossings`] with this observer's 1/m (`inv_mass`), handed
+/// to `found` in the candidates' order. The candidates are a superset of the spheres that test
+/// passes, so the crossings are those of [`step_crossings`] on the same state, in the same order.
+pub fn candidate_crossings(
+    p: &Particles,
+    candidates: &[PlaneCandidate],
+    time: f64,
+    dt: f64,
+    plane: &ds::OutletPlane,
+    inv_mass: f64,
+    mut found: impl FnMut(ds::Crossing),
+) -> Result<(), RunError> {
+    let step = ds::Step::new(time, dt)?;
+    let z0 = plane.z0();
+    for c in candidates {
+        let (x, v) = (c.position, c.velocity);
+        let h = x.z - z0;
+        let a = c.force * inv_mass;
+        let stays = if h > 0.0 {
+            h + (dt * v.z.min(0.0) + 0.5 * dt * dt * a.z.min(0.0)) > 0.0
+        } else {
+            h + dt * v.z.max(0.0) + 0.5 * dt * dt * a.z.max(0.0) <= 0.0
+        };
+        if stays {
+            continue;
+        }
+        for cr in ds::crossings_in_step(
+            plane,
+            &step,
+            p.id[c.index] as u64,
+            &[x.x, x.y, x.z],
+            &[v.x, v.y, v.z],
+            &[a.x, a.y, a.z],
+        )? {
+            found(cr);
+        }
+    }
+    Ok(())
 }
 
 /// Energy that re-inserting the sphere at storage index `k` at rest at `to` puts in, J: the
@@ -208,84 +228,97 @@ mod tests {
     use super::*;
     use dem_core::{ParticleInit, SceneConfig, Simulation};
 
-    /// The parallel crossing scan hands on exactly the crossings of a plain serial loop over
-    /// every sphere (no skip test), in the same order, on one thread and on two; and its bound
-    /// on the lowest end-of-step height is the minimum over the spheres of
-    /// z + Δt·min(v_z, 0) + ½Δt²·min(a_z, 0), below every sphere's height after the step.
-    /// 10 000 spheres (three pieces of the scan) in a slab 0.75 m thick around the plane, with
-    /// vertical speeds up to 20 m/s and a step of 1 ms, so that more than a hundred cross.
+    /// The crossings the engine's drift hands on ([`candidate_crossings`] of the drift's
+    /// candidates) are those of a scan of every sphere ([`step_crossings`] on the start-of-step
+    /// state), step for step, in the same order, on two threads; the drift's lowest height
+    /// agrees with the scan's to rounding and lies below every drifted height. 625 columns of 16 spheres, each column moving as one
+    /// at its own vertical speed (up to 5 m/s either way, so no two spheres meet), through the
+    /// plane z = 0 for 300 steps of 50 µs: several hundred crossings, up and down.
     #[test]
-    fn the_parallel_scan_equals_a_serial_one() {
+    fn the_drift_hands_on_the_crossings_of_a_full_scan() {
+        struct Both {
+            plane: ds::OutletPlane,
+            inv_mass: f64,
+            full: Vec<ds::Crossing>,
+            fused: Vec<ds::Crossing>,
+            lowest: f64,
+            worst: f64,
+            steps: usize,
+        }
+        impl StepObserver for Both {
+            fn before_step(&mut self, p: &Particles, time: f64, dt: f64) {
+                let full = &mut self.full;
+                self.lowest =
+                    step_crossings(p, time, dt, &self.plane, self.inv_mass, |c| full.push(c))
+                        .unwrap();
+            }
+            fn watched_plane(&self) -> Option<f64> {
+                Some(self.plane.z0())
+            }
+            fn drifted(&mut self, p: &Particles, w: &PlaneWatch, time: f64, dt: f64) {
+                let fused = &mut self.fused;
+                candidate_crossings(
+                    p,
+                    &w.candidates,
+                    time,
+                    dt,
+                    &self.plane,
+                    self.inv_mass,
+                    |c| fused.push(c),
+                )
+                .unwrap();
+                assert_eq!(self.fused, self.full, "step {}", self.steps);
+                self.worst = self.worst.max((w.lowest - self.lowest).abs());
+                // The bound holds the drifted heights (the end of the step's parabola).
+                assert!(p.pos.iter().all(|x| x.z >= w.lowest - DEPTH_MARGIN));
+                self.steps += 1;
+            }
+        }
         let scene = crate::scene::Scene::from_file(std::path::Path::new(concat!(
             env!("CARGO_MANIFEST_DIR"),
             "/../../scenes/tiny_R04.toml"
         )))
         .unwrap();
         let r = scene.particles.radius;
-        let mut rng = Rng::new(11);
+        let mut rng = Rng::new(5);
         let mut at = Vec::new();
         for i in 0..25 {
             for j in 0..25 {
+                let vz = 10.0 * (rng.uniform() - 0.5);
+                let offset = 3.0 * r * rng.uniform();
                 for k in 0..16 {
                     let c = Vec3::new(3.0 * r * i as f64, 3.0 * r * j as f64, 3.0 * r * k as f64);
-                    let jitter = Vec3::new(rng.uniform(), rng.uniform(), rng.uniform()) * (0.9 * r);
-                    let v = Vec3::new(
-                        rng.uniform() - 0.5,
-                        rng.uniform() - 0.5,
-                        rng.uniform() - 0.5,
-                    );
                     at.push(ParticleInit {
-                        velocity: Vec3::new(v.x, v.y, 40.0 * v.z),
-                        ..ParticleInit::at_rest(c + jitter - Vec3::new(0.0, 0.0, 0.37), r)
+                        velocity: Vec3::new(0.0, 0.0, vz),
+                        ..ParticleInit::at_rest(c - Vec3::new(0.0, 0.0, 0.37 + offset), r)
                     });
                 }
             }
         }
-        let cfg = SceneConfig::new(scene.material.material(), 1e-5);
-        let mut sim = Simulation::new(cfg, 1).unwrap();
+        let cfg = SceneConfig::new(scene.material.material(), 5e-5);
+        let mut sim = Simulation::new(cfg, 2).unwrap();
         sim.add_particles(&at).unwrap();
-        // One step, so that the forces hold gravity (the spheres are 3 r apart: no contacts).
-        sim.step(1).unwrap();
-        let p = sim.particles();
-        let inv_mass = 1.0 / p.mass[0];
-        let plane = ds::OutletPlane::new(0.0, 0.0, 0.0).unwrap();
-        let (time, dt) = (0.25, 1e-3);
-        let step = ds::Step::new(time, dt).unwrap();
-        let mut serial = Vec::new();
-        let mut bound = f64::INFINITY;
-        for k in 0..p.len() {
-            let (x, v, a) = (p.pos[k], p.vel[k], p.force[k] * inv_mass);
-            let id = p.id[k] as u64;
-            let cs = ds::crossings_in_step(
-                &plane,
-                &step,
-                id,
-                &[x.x, x.y, x.z],
-                &[v.x, v.y, v.z],
-                &[a.x, a.y, a.z],
-            );
-            serial.extend(cs.unwrap());
-            bound = bound.min(x.z + (dt * v.z.min(0.0) + 0.5 * dt * dt * a.z.min(0.0)));
-        }
-        assert!(serial.len() > 100, "{} crossings", serial.len());
-        for threads in [1, 2] {
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .unwrap();
-            let mut found = Vec::new();
-            let lowest = pool
-                .install(|| step_crossings(p, time, dt, &plane, inv_mass, |c| found.push(c)))
-                .unwrap();
-            assert_eq!(found, serial, "{threads} threads");
-            assert_eq!(lowest, bound, "{threads} threads");
-        }
-        for k in 0..p.len() {
-            let (x, v, a) = (p.pos[k], p.vel[k], p.force[k] * inv_mass);
-            for s in [0.25, 0.5, 1.0] {
-                let t = s * dt;
-                assert!(x.z + v.z * t + 0.5 * a.z * t * t >= bound - DEPTH_MARGIN);
-            }
-        }
+        let mut obs = Both {
+            plane: ds::OutletPlane::new(0.0, 0.0, 0.0).unwrap(),
+            inv_mass: 1.0 / sim.particles().mass[0],
+            full: Vec::new(),
+            fused: Vec::new(),
+            lowest: 0.0,
+            worst: 0.0,
+            steps: 0,
+        };
+        sim.step_observed(300, &mut obs).unwrap();
+        assert_eq!(obs.steps, 300);
+        let up = obs.full.iter().filter(|c| c.direction == ds::UP).count();
+        assert!(
+            obs.full.len() > 300 && up > 50,
+            "{} crossings, {up} up",
+            obs.full.len()
+        );
+        assert!(
+            obs.worst <= 1e-12,
+            "lowest heights differ by {} m",
+            obs.worst
+        );
     }
 }
