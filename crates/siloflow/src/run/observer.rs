@@ -142,32 +142,11 @@ pub fn step_crossings(
     mut found: impl FnMut(ds::Crossing),
 ) -> Result<f64, RunError> {
     let step = ds::Step::new(time, dt)?;
-    let z0 = plane.z0();
     let mut lowest = f64::INFINITY;
     for k in 0..p.len() {
-        let (x, v) = (p.pos[k], p.vel[k]);
-        let h = x.z - z0;
-        let a = p.force[k] * inv_mass;
-        let down = dt * v.z.min(0.0) + 0.5 * dt * dt * a.z.min(0.0);
-        lowest = lowest.min(x.z + down);
-        let stays = if h > 0.0 {
-            h + down > 0.0
-        } else {
-            h + dt * v.z.max(0.0) + 0.5 * dt * dt * a.z.max(0.0) <= 0.0
-        };
-        if stays {
-            continue;
-        }
-        for c in ds::crossings_in_step(
-            plane,
-            &step,
-            p.id[k] as u64,
-            &[x.x, x.y, x.z],
-            &[v.x, v.y, v.z],
-            &[a.x, a.y, a.z],
-        )? {
-            found(c);
-        }
+        let (x, v, a) = (p.pos[k], p.vel[k], p.force[k] * inv_mass);
+        lowest = lowest.min(x.z + (dt * v.z.min(0.0) + 0.5 * dt * dt * a.z.min(0.0)));
+        sphere_crossings(plane, &step, p.id[k], x, v, a, &mut found)?;
     }
     Ok(lowest)
 }
@@ -186,29 +165,50 @@ pub fn candidate_crossings(
     mut found: impl FnMut(ds::Crossing),
 ) -> Result<(), RunError> {
     let step = ds::Step::new(time, dt)?;
-    let z0 = plane.z0();
     for c in candidates {
-        let (x, v) = (c.position, c.velocity);
-        let h = x.z - z0;
         let a = c.force * inv_mass;
-        let stays = if h > 0.0 {
-            h + (dt * v.z.min(0.0) + 0.5 * dt * dt * a.z.min(0.0)) > 0.0
-        } else {
-            h + dt * v.z.max(0.0) + 0.5 * dt * dt * a.z.max(0.0) <= 0.0
-        };
-        if stays {
-            continue;
-        }
-        for cr in ds::crossings_in_step(
+        sphere_crossings(
             plane,
             &step,
-            p.id[c.index] as u64,
+            p.id[c.index],
+            c.position,
+            c.velocity,
+            a,
+            &mut found,
+        )?;
+    }
+    Ok(())
+}
+
+/// The crossings of one sphere (id `id`, start-of-step position `x`, velocity `v`, acceleration
+/// `a`) within `step`, handed to `found`; the cheap test of [`step_crossings`] first skips a sphere
+/// that cannot change side.
+fn sphere_crossings(
+    plane: &ds::OutletPlane,
+    step: &ds::Step,
+    id: u32,
+    x: Vec3,
+    v: Vec3,
+    a: Vec3,
+    found: &mut impl FnMut(ds::Crossing),
+) -> Result<(), RunError> {
+    let dt = step.dt();
+    let h = x.z - plane.z0();
+    let stays = if h > 0.0 {
+        h + (dt * v.z.min(0.0) + 0.5 * dt * dt * a.z.min(0.0)) > 0.0
+    } else {
+        h + dt * v.z.max(0.0) + 0.5 * dt * dt * a.z.max(0.0) <= 0.0
+    };
+    if !stays {
+        let cs = ds::crossings_in_step(
+            plane,
+            step,
+            id as u64,
             &[x.x, x.y, x.z],
             &[v.x, v.y, v.z],
             &[a.x, a.y, a.z],
-        )? {
-            found(cr);
-        }
+        )?;
+        cs.into_iter().for_each(found);
     }
     Ok(())
 }
