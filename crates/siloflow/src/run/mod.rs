@@ -613,14 +613,7 @@ pub fn run_from(
 ) -> Result<serde_json::Value, RunError> {
     let threads = opts.threads.unwrap_or(scene.run.threads);
     check_threads(threads)?;
-    let (s, engine): (Settled, EngineState) =
-        checkpoint::read(&settled.join(SETTLED_STATE), "open the settled state")?;
-    if let Some(why) = fill_mismatch(&s.scene, scene) {
-        return Err(RunError::Input(format!(
-            "cannot open the settled state in {}: {why} (a settled state opens only scenes with the same particles, material, container, gravity and fill)",
-            settled.display()
-        )));
-    }
+    let (s, engine) = read_settled(scene, settled)?;
     create_out(&opts.out)?;
     files::write_bytes_atomic(&opts.out.join("scene.toml"), scene.to_toml().as_bytes())?;
     let (mut st, sim) = open(scene, &s, &engine, threads, DriverState::new(scene, false))?;
@@ -637,19 +630,26 @@ pub fn run_from(
 /// with the engine's on the same state (`benches/discharge.rs`).
 pub fn open_engine(scene: &Scene, settled: &Path, threads: usize) -> Result<Simulation, RunError> {
     check_threads(threads)?;
-    let (s, engine): (Settled, EngineState) =
-        checkpoint::read(&settled.join(SETTLED_STATE), "open the settled state")?;
-    if let Some(why) = fill_mismatch(&s.scene, scene) {
-        return Err(RunError::Input(format!(
-            "cannot open the settled state in {}: {why}",
-            settled.display()
-        )));
-    }
+    let (_, engine) = read_settled(scene, settled)?;
     Ok(Simulation::from_state(
         engine_config(scene, Phase::Transient, None),
         threads,
         &engine,
     )?)
+}
+
+/// The settled state in `settled`, refused with the differing field named unless it was filled
+/// for `scene` (the same particles, material, container, gravity and fill).
+fn read_settled(scene: &Scene, settled: &Path) -> Result<(Settled, EngineState), RunError> {
+    let (s, engine): (Settled, EngineState) =
+        checkpoint::read(&settled.join(SETTLED_STATE), "open the settled state")?;
+    if let Some(why) = fill_mismatch(&s.scene, scene) {
+        return Err(RunError::Input(format!(
+            "cannot open the settled state in {}: {why} (a settled state opens only scenes with the same particles, material, container, gravity and fill)",
+            settled.display()
+        )));
+    }
+    Ok((s, engine))
 }
 
 /// The first field that differs between the fill-relevant parts of two scenes, as
