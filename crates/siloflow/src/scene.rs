@@ -554,15 +554,13 @@ impl Scene {
                     "1 <= steps_per_contact <= 1e4 (and at least the stability limit of the fill's damping)",
                 ));
             }
-            let mat = self.fill_material();
-            let m = mat.sphere_mass(p.radius);
-            if mat.contact_times(reduced_mass(m, m)).t_c.is_none() {
+            if self.fill_contact_time().is_none() {
                 return Err(invalid(
                     "fill.steps_per_contact",
                     n,
                     &format!(
                         "only with a contact time, and the fill's restitution e = {} is overdamped (use run.dt)",
-                        mat.restitution
+                        self.fill_material().restitution
                     ),
                 ));
             }
@@ -681,16 +679,10 @@ impl Scene {
     /// contact time of the last stage at the fill's restitution.
     pub fn fill_stages(&self) -> Vec<FillStage> {
         let (kn, soft) = (self.material.kn, self.fill.soften);
-        let dt = match self.fill.steps_per_contact {
-            Some(n) => {
-                let mat = self.fill_material();
-                let m = mat.sphere_mass(self.particles.radius);
-                // Overdamped (no contact time): refused by `validate`.
-                mat.contact_times(reduced_mass(m, m))
-                    .t_c
-                    .map_or(self.run.dt, |t_c| t_c / n)
-            }
-            None => self.run.dt,
+        let dt = match (self.fill.steps_per_contact, self.fill_contact_time()) {
+            (Some(n), Some(t_c)) => t_c / n,
+            // Without a contact time (overdamped) `validate` refuses steps_per_contact.
+            _ => self.run.dt,
         };
         if soft <= 1.0 {
             return vec![FillStage { kn, dt }];
@@ -709,6 +701,14 @@ impl Scene {
                 }
             })
             .collect()
+    }
+
+    /// The particle–particle contact time at the scene's k_n and the fill's restitution, s (None
+    /// when that is overdamped): what `fill.steps_per_contact` divides.
+    fn fill_contact_time(&self) -> Option<f64> {
+        let mat = self.fill_material();
+        let m = mat.sphere_mass(self.particles.radius);
+        mat.contact_times(reduced_mass(m, m)).t_c
     }
 
     /// The contact material while filling: the scene's, with the fill's restitution if given.
