@@ -11,7 +11,7 @@ ROOT = Path(__file__).resolve().parent.parent
 SCENES = ROOT / "scenes"
 
 #: A silo small enough for the test suite (~3 s on one core): 500 spheres in a container of
-#: 6.4 r_p radius with an outlet of 4.48 r_p, 0.1 s transient and 0.4 s of sampling. (An outlet
+#: 6.4 r_p radius with an outlet of 4.48 r_p, fixed windows of 0.1 s transient and 0.4 s of sampling. (An outlet
 #: of 3.84 r_p arches: two of the seeds 1–4 clog within 0.3 s.)
 MICRO = {
     "particles.count": 500,
@@ -19,6 +19,8 @@ MICRO = {
     "outlet.radius": 0.07,
     "discharge.transient": 0.1,
     "discharge.duration": 0.4,
+    # Windows of fixed length: 0.1 s is shorter than the steadiness test's shortest series (1 s).
+    "discharge.fixed_windows": True,
     "fill.max_time": 2.0,
     "sampling.snapshot_interval": 0.02,
     "output.checkpoint_interval": 0.2,

@@ -277,7 +277,8 @@ def test_v0_vs_sqrt2gR_recovers_c():
     v0 = 0.95 * np.sqrt(2 * G * R) + se * rng.standard_normal(R.size)
     fit = A.v0_vs_sqrt2gR(R, -v0, se, G)  # the sign of v(0) does not matter
     within(fit, "c", 0.95)
-    assert fit.err("c") == pytest.approx(1 / math.sqrt(np.sum(2 * G * R / se**2)), rel=1e-6)
+    assert fit.err_unscaled("c") == pytest.approx(1 / math.sqrt(np.sum(2 * G * R / se**2)), rel=1e-6)
+    assert fit.err("c") == fit.err_unscaled("c") * math.sqrt(max(1.0, fit.chi2_dof))  # quoted: scaled
     t = fit.tables["per_R"]
     assert t["ratio"].to_numpy() == pytest.approx(v0 / np.sqrt(2 * G * R))
     assert t["within_10pct"].all()
@@ -473,3 +474,154 @@ def test_a_runs_profiles_carry_the_engines_batch_means_errors(micro_run):
     other = run.velocity_profile(bins=run.radial_bins + 1)
     independent = A.velocity_profile(run.frame("crossings"), run.R, bins=run.radial_bins + 1, window=run.window)
     np.testing.assert_array_equal(other["v_se"].to_numpy(), independent["v_se"].to_numpy())
+
+
+# ------------------------------------------------------------------------------------------
+# quoted errors: scaled by √(χ²/dof) where it exceeds 1 (PDG/Birge); p-value and model_rejected
+# ------------------------------------------------------------------------------------------
+
+
+def _residuals_orthogonal_to(u, sum_sq, seed):
+    """A fixed residual pattern e with Σ e u = 0 and Σ e² = ``sum_sq``: for a weighted
+    proportional fit y = c x with u = x/σ and y = c x + σ e, the fitted c is exactly c and
+    χ² = Σ e² exactly."""
+    e = np.random.default_rng(seed).standard_normal(u.size)
+    e -= (e @ u) / (u @ u) * u
+    return e * math.sqrt(sum_sq / (e @ e))
+
+
+def test_quoted_errors_are_scaled_by_sqrt_chi2_dof():
+    from scipy.stats import chi2 as chi2_dist
+
+    # v(0) = c √(2gR) with known σ, data made with residuals of 3σ: χ²/dof = 9 exactly.
+    R = np.linspace(5, 24, 20) * R_P
+    x = np.sqrt(2 * G * R)
+    se = np.linspace(0.005, 0.02, R.size)
+    dof = R.size - 1
+    e = _residuals_orthogonal_to(x / se, 9.0 * dof, seed=11)
+    fit = A.v0_vs_sqrt2gR(R, 0.95 * x + se * e, se, G)
+    assert fit["c"] == pytest.approx(0.95, rel=1e-9)
+    assert fit.dof == dof and fit.chi2 == pytest.approx(9.0 * dof, rel=1e-9)
+    # Unscaled: the analytic weighted-least-squares error of a proportional fit.
+    sigma_c = 1.0 / math.sqrt(np.sum(x**2 / se**2))
+    assert fit.err_unscaled("c") == pytest.approx(sigma_c, rel=1e-6)
+    assert fit.errors_unscaled["c"] == fit.err_unscaled("c")
+    # Quoted: × √(χ²/dof), exactly; the covariance carries the square of the scale.
+    assert fit.error_scale == math.sqrt(fit.chi2 / fit.dof) == pytest.approx(3.0, rel=1e-9)
+    assert fit.err("c") == fit.err_unscaled("c") * fit.error_scale
+    assert fit.errors["c"] == fit.err("c") and fit.estimate("c").se == fit.err("c")
+    np.testing.assert_allclose(fit.cov, fit.cov_unscaled * fit.chi2_dof, rtol=1e-15)
+    assert fit.p_value == chi2_dist.sf(fit.chi2, fit.dof)
+    # The model is right but the errors are 3× too small: χ² = 171 with 19 dof, p ~ 1e-26.
+    assert fit.model_rejected
+    d = fit.to_dict()
+    assert d["errors"]["c"] == fit.err("c") and d["errors_unscaled"]["c"] == fit.err_unscaled("c")
+    assert d["error_scale"] == fit.error_scale and d["p_value"] == fit.p_value
+    assert d["model_rejected"] is True and d["dof"] == dof and d["chi2_dof"] == pytest.approx(9.0)
+    json.dumps(d, allow_nan=False)
+
+
+def test_errors_are_not_scaled_where_chi2_dof_is_at_most_1():
+    from scipy.stats import chi2 as chi2_dist
+
+    R = np.linspace(5, 24, 20) * R_P
+    x = np.sqrt(2 * G * R)
+    se = np.full(R.size, 0.01)
+    dof = R.size - 1
+    # χ² = 0.8 dof exactly, so p = chi2.sf(15.2, 19) ≈ 0.71, far above 0.001 by construction
+    # (no seed can make it fail): a correct model with correct errors.
+    fit = A.v0_vs_sqrt2gR(R, 1.02 * x + se * _residuals_orthogonal_to(x / se, 0.8 * dof, seed=12), se, G)
+    assert fit.chi2_dof == pytest.approx(0.8, rel=1e-9)
+    assert fit.error_scale == 1.0
+    assert fit.err("c") == fit.err_unscaled("c") == pytest.approx(1 / math.sqrt(np.sum(x**2 / se**2)), rel=1e-6)
+    np.testing.assert_array_equal(fit.cov, fit.cov_unscaled)
+    assert fit.p_value == pytest.approx(chi2_dist.sf(0.8 * dof, dof), rel=1e-6) and fit.p_value > 0.5
+    assert not fit.model_rejected
+    # dof = 0: no test, no scale.
+    one = A.v0_vs_sqrt2gR([0.1], [1.4], [0.01], G)
+    assert one.dof == 0 and one.error_scale == 1.0 and math.isnan(one.p_value) and not one.model_rejected
+    d = one.to_dict()
+    assert d["error_scale"] == 1.0 and d["p_value"] is None and d["model_rejected"] is False
+    assert d["errors"] == d["errors_unscaled"]
+
+
+def test_a_line_fitted_to_a_parabola_is_rejected():
+    from scipy.stats import chi2 as chi2_dist
+
+    from siloflow.analysis.fitting import _fit, _make_fit
+
+    x = np.linspace(0.0, 1.0, 11)
+    y = x**2
+    s = np.full(x.size, 0.01)
+    popt, pcov, chi2 = _fit("line", "y = a + b x", lambda i, a, b: a + b * x[i], y, s, ["a", "b"], [0.0, 1.0])
+    fit = _make_fit("y = a + b x", ["a", "b"], popt, pcov, chi2, x.size)
+    # The exact weighted least squares of the line (equal σ: ordinary least squares).
+    X = np.stack([np.ones_like(x), x], axis=1)
+    coef, res, *_ = np.linalg.lstsq(X, y, rcond=None)
+    assert fit["a"] == pytest.approx(coef[0], abs=1e-9) and fit["b"] == pytest.approx(coef[1], rel=1e-9)
+    assert fit.chi2 == pytest.approx(float(res[0]) / 0.01**2, rel=1e-8)  # ≈ 172 with 9 dof
+    assert fit.p_value == chi2_dist.sf(fit.chi2, 9) and fit.p_value < 1e-20
+    assert fit.model_rejected
+    assert fit.error_scale == pytest.approx(math.sqrt(fit.chi2 / 9))
+    for k in ("a", "b"):
+        assert fit.err(k) == fit.err_unscaled(k) * fit.error_scale
+    # The parabola itself, with the same errors and χ² = dof (residuals orthogonal to the model's
+    # columns): not rejected, p = chi2.sf(8, 8) ≈ 0.43.
+    X3 = np.stack([np.ones_like(x), x, x**2], axis=1)
+    e = np.random.default_rng(13).standard_normal(x.size)
+    e -= X3 @ np.linalg.lstsq(X3, e, rcond=None)[0]
+    e *= math.sqrt(8 / (e @ e))
+    y3 = y + 0.01 * e
+    popt, pcov, chi2 = _fit("parabola", "y = a + b x + c x^2", lambda i, a, b, c: a + b * x[i] + c * x[i] ** 2,
+                            y3, s, ["a", "b", "c"], [0.0, 0.0, 1.0])
+    good = _make_fit("y = a + b x + c x^2", ["a", "b", "c"], popt, pcov, chi2, x.size)
+    assert good.chi2 == pytest.approx(8.0, rel=1e-6) and good["c"] == pytest.approx(1.0, rel=1e-9)
+    assert good.p_value == pytest.approx(chi2_dist.sf(8.0, 8), rel=1e-5) and good.p_value > 0.4
+    assert not good.model_rejected
+
+
+def test_propagated_errors_use_the_quoted_covariance():
+    truth = Truth()
+    R = np.array(RADII + [15 * R_P, 17 * R_P])
+    W = np.array([truth.W(r) for r in R])
+    se = 0.01 * W
+    base = W / truth.C()
+    dof = R.size - 1
+    # W with residuals of 2σ (χ²/dof = 4 exactly, C exactly the truth): the quoted error is 2× the
+    # unscaled one, and C_err_total adds the quoted one to the φ(0)(R) part in quadrature.
+    Wn = W + se * _residuals_orthogonal_to(base / se, 4.0 * dof, seed=14)
+    cov = np.diag([0.01, 0.02, 0.005]) ** 2
+    f = A.fit_w_eq3(R, Wn, se, RHO, G, truth.phi_inf, truth.alpha, truth.beta, phi0_cov=cov)
+    assert f["C"] == pytest.approx(truth.C(), rel=1e-9)
+    assert f.error_scale == pytest.approx(2.0, rel=1e-9)
+    assert f.extra["C_err_total"] == pytest.approx(math.hypot(f.err("C"), f.extra["C_err_phi0"]), rel=1e-12)
+    assert f.extra["C_err_total"] > math.hypot(f.err_unscaled("C"), f.extra["C_err_phi0"])
+    # φ(0)(R)'s covariance scaled by s² propagates s × the error into C.
+    f9 = A.fit_w_eq3(R, Wn, se, RHO, G, truth.phi_inf, truth.alpha, truth.beta, phi0_cov=9 * cov)
+    assert f9.extra["C_err_phi0"] == pytest.approx(3 * f.extra["C_err_phi0"], rel=1e-6)
+    # fit_phi0's quoted covariance is the unscaled one × χ²/dof when χ²/dof > 1.
+    Rp = np.linspace(5, 20, 8) * R_P
+    sp = np.full(Rp.size, 0.002)
+    y = np.array([truth.phi0(r) for r in Rp]) + 3 * sp * np.random.default_rng(15).standard_normal(Rp.size)
+    pf = A.fit_phi0(Rp, y, sp)
+    assert pf.chi2_dof > 1
+    np.testing.assert_allclose(pf.cov, pf.cov_unscaled * pf.chi2_dof, rtol=1e-12)
+    for k in ("phi_inf", "alpha", "beta"):
+        assert pf.err(k) == pytest.approx(math.sqrt(pf.cov[list(pf.params).index(k), list(pf.params).index(k)]), rel=1e-12)
+
+
+def test_collapse_quotes_nu_with_the_scaled_error():
+    # Profiles with 2σ noise but σ stated: χ²/dof ≈ 4, the quoted error of ν ≈ 2× the unscaled.
+    rng = np.random.default_rng(16)
+    profs = []
+    for R in RADII:
+        p = binned_profile(R, rng, amp=0.5, nu=4.0, sigma=0.02, nbins=14, col="phi")
+        profs.append((R, p.with_columns(pl.col("phi_se") / 2)))
+    f = A.collapse_packing(profs)
+    assert f.chi2_dof > 2.5
+    assert f.error_scale == math.sqrt(f.chi2_dof)
+    assert f.err("nu") == f.err_unscaled("nu") * f.error_scale
+    np.testing.assert_allclose(f.cov, f.cov_unscaled * f.chi2_dof, rtol=1e-15)
+    # The per-R amplitudes stay unscaled (inputs of the φ(0)(R) fit, which tests them itself).
+    t = f.tables["per_R"]
+    assert np.all(t["phi0_se"].to_numpy() == np.sqrt(np.diag(f.cov_unscaled))[:-1])

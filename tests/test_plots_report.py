@@ -171,21 +171,34 @@ def _add_prisms_and_decomposition(run_dir, paper, centred, terms):
 
 
 def test_report_shows_the_continuity_check_for_both_prisms(tmp_path, capsys):
-    dirs = make_sweep(tmp_path / "runs", ks=(7, 9))
-    terms = {"position": (9.1, 0.4), "weighting": (1.25, 0.1), "correlation": (-0.5, 0.2), "residual": (0.75, 0.3)}
-    _add_prisms_and_decomposition(dirs[0], (62.2, 1.0), (51.1, 1.0), terms)
+    dirs = make_sweep(tmp_path / "runs", ks=(7, 9, 11))
+    terms = {"position": (9.125, 0.4), "weighting": (1.25, 0.1), "correlation": (-0.5, 0.2), "residual": (0.75, 0.3)}
+    # The decomposition's own W_counted, W_paper and W_centred: its terms are their exact
+    # differences, W_paper − W_counted = Σ terms = 10.625, W_paper − W_centred = position.
+    own = {"w_counted": (50.0, 0.8), "w_paper_estimate": (60.625, 1.0), "w_centred_estimate": (51.5, 0.9)}
+    _add_prisms_and_decomposition(dirs[0], (62.2, 1.0), (51.1, 1.0), {**terms, **own})
+    # A run with the prisms' W from the packing snapshots but no decomposition.
+    _add_prisms_and_decomposition(dirs[2], (70.5, 1.5), (60.25, 1.5), {})
     res = report.report([str(d) for d in dirs], tmp_path / "png", stream=io.StringIO())
     text = res["summary"]
-    r7 = json.loads((dirs[0] / "run.json").read_text())["results"]["w_kg_s"]
-    line = next(ln for ln in text.splitlines() if ln.strip().startswith("R = ") and "62.2" in ln)
-    assert "paper's prism 62.2 ± 1" in line and "centred prism 51.1 ± 1" in line
-    assert f"({(62.2 / r7 - 1) * 100:+.1f} %)" in line
-    assert "position +9.1 ± 0.4, weighting +1.25 ± 0.1, correlation -0.5 ± 0.2, residual +0.75 ± 0.3" in text
+    # The table's W_paper is the decomposition's, so the terms add up to its own difference.
+    line = next(ln for ln in text.splitlines() if ln.strip().startswith("R = ") and "decomposition" in ln)
+    assert "W counted = 50 ± 0.8; paper's prism 60.62 ± 1 (+21.2 %), centred prism 51.5 ± 0.9" in line
+    assert (
+        "W_paper - W_counted = position +9.12 ± 0.4, weighting +1.25 ± 0.1, correlation -0.5 ± 0.2, "
+        "residual +0.75 ± 0.3 (sum +10.62; W_paper - W_counted = +10.62)"
+    ) in text
+    # Without a decomposition, ρ ∫ φ v dA of the packing snapshots against the run's W.
+    r11 = json.loads((dirs[2] / "run.json").read_text())["results"]["w_kg_s"]
+    line = next(ln for ln in text.splitlines() if ln.strip().startswith("R = ") and "70.5" in ln)
+    assert "(the packing snapshots)" in line and "centred prism 60.25 ± 1.5" in line
+    assert f"({(70.5 / r11 - 1) * 100:+.1f} %)" in line
     # The run without the new fields shows them as not available, and the sweep table carries
     # every term with its unit.
     assert "paper's prism n/a" in text
     t = pq.read_table(tmp_path / "png" / "sweep.parquet")
-    assert t.column("dec_position").to_pylist()[0] == 9.1
+    assert t.column("dec_position").to_pylist()[0] == 9.125
+    assert t.column("dec_w_paper").to_pylist()[0] == 60.625
     assert math.isnan(t.column("dec_position").to_pylist()[1])
     assert t.schema.field("dec_residual_se").metadata[b"unit"] == b"kg/s"
     assert t.schema.field("W_prof_centred").metadata[b"unit"] == b"kg/s"
@@ -197,3 +210,78 @@ def test_a_chi2_far_from_its_dof_is_flagged():
     assert not report.chi2_dof_plausible(50 * 1.65, 50)
     assert not report.chi2_dof_plausible(50 * 0.35, 50)
     assert report.chi2_dof_plausible(3.0, 0)
+
+
+def test_fits_json_quotes_scaled_errors_p_values_and_rejections(full_report):
+    from scipy.stats import chi2 as chi2_dist
+
+    out, res = full_report
+    doc = json.loads((out / "fits.json").read_text())
+    assert "error_scale" in doc["error_convention"]
+    fits = {k: f for k, f in doc["fits"].items() if k != "eq3_constant_from_profiles"}
+    assert set(fits) == set(A.FIT_NAMES.values())
+    for key, f in fits.items():
+        assert {"errors", "errors_unscaled", "error_scale", "chi2", "dof", "chi2_dof", "p_value", "model_rejected"} <= set(f), key
+        assert f["dof"] > 0, key
+        assert f["error_scale"] == pytest.approx(math.sqrt(max(1.0, f["chi2"] / f["dof"])), rel=1e-12), key
+        assert f["p_value"] == pytest.approx(chi2_dist.sf(f["chi2"], f["dof"]), rel=1e-9), key
+        assert f["model_rejected"] is (f["p_value"] < 1e-3), key
+        for name, e in f["errors"].items():
+            assert e == pytest.approx(f["errors_unscaled"][name] * f["error_scale"], rel=1e-12), (key, name)
+    # The synthetic truth is what every model says, with correct errors: none is rejected.
+    assert not any(f["model_rejected"] for f in fits.values())
+    # The text quotes χ²/dof with its dof on every fit's line.
+    text = res["summary"]
+    for tag in ("nu_v ", "nu_phi ", "v0/sqrt(2gR) = ", "phi(0)(R) = ", "Eq. 3 (3D) C", "Eq. 3 with measured", "Beverloo"):
+        line = next(ln for ln in text.splitlines() if ln.strip().startswith(tag.strip()))
+        assert "chi2/dof = " in line and "(dof " in line, line
+        assert "does not describe" not in line, line
+
+
+def test_report_marks_a_model_the_data_reject(tmp_path):
+    # The W errors in run.json made 100× too small: the W(R) fits with W's errors alone have
+    # χ²/dof ~ 1e4, their errors are scaled and their models are marked as not describing the
+    # data (Eq. 3 with the measured φ(0) is not: its σ is dominated by φ(0)'s error).
+    dirs = make_sweep(tmp_path / "runs", ks=(5, 7, 9, 11, 13))
+    for d in dirs:
+        p = d / "run.json"
+        doc = json.loads(p.read_text())
+        doc["results"]["w_se_kg_s"] /= 100.0
+        p.write_text(json.dumps(doc))
+    res = report.report([str(d) for d in dirs], tmp_path / "png", stream=io.StringIO())
+    fits = json.loads((tmp_path / "png" / "fits.json").read_text())["fits"]
+    for key in ("w_eq3", "beverloo"):
+        f = fits[key]
+        assert f["model_rejected"] is True and f["p_value"] < 1e-3, key
+        assert f["error_scale"] > 10, key
+        assert f["errors"]["C"] == pytest.approx(f["errors_unscaled"]["C"] * f["error_scale"], rel=1e-12)
+    for key in ("velocity_collapse", "packing_collapse", "v0_vs_sqrt_2gR"):
+        assert fits[key]["model_rejected"] is False, key
+    text = res["summary"]
+    for tag in ("Eq. 3 (3D) C", "Beverloo"):
+        line = next(ln for ln in text.splitlines() if ln.strip().startswith(tag))
+        assert "errors scaled by sqrt(chi2/dof) = " in line and "p < 0.001 (p " in line
+        assert "): the model does not describe the data" in line
+    a = A.analyze(A.load_runs(dirs))
+    label = plots._quality(a.beverloo)
+    assert f"(dof {a.beverloo.dof})" in label and "model rejected (p < 0.001)" in label
+    assert f"χ²/dof = {a.beverloo.chi2_dof:.0f} (dof" in label  # > 1000: no exponent
+    assert f"errors × {a.beverloo.error_scale:.3g}" in label
+    assert "model rejected" not in plots._quality(a.v_collapse)
+    assert_png(tmp_path / "png" / "w_of_R.png")
+
+
+def test_fit_quality_wording():
+    # p < 0.001 marks the model; a χ²/dof far from 1 without that only says the errors are off.
+    from siloflow.analysis.results import Fit
+
+    def fit(chi2, dof):
+        return Fit("m", {"a": 1.0}, {"a": 0.1}, chi2, dof, dof + 1, np.eye(1))
+
+    assert report.fit_quality(fit(10.0, 10)) == "chi2/dof = 1.00 (dof 10)"
+    q = report.fit_quality(fit(200.0, 50))  # p ~ 1e-19
+    assert "errors scaled by sqrt(chi2/dof) = 2.00" in q and "p < 0.001 (p = 7.9e-20): the model does not describe the data" in q
+    q = report.fit_quality(fit(10.5, 3))  # χ²/dof = 3.5 > 1 + 3√(2/3), but p = 0.015
+    assert "model not rejected" in q and "understate" in q and "does not describe" not in q
+    assert "overstate" in report.fit_quality(fit(5.0, 50))
+    assert report.fit_quality(fit(0.0, 0)) == "dof 0: no chi2 test, errors unscaled"

@@ -224,3 +224,22 @@ def test_a_run_whose_worker_dies_too_often_is_recorded(scenes, tmp_path, monkeyp
     assert df["status"].to_list() == ["failed"]
     assert df["reason"][0].startswith("KilledWorker: ")
     assert df["W"].is_null().all()
+
+
+def test_scenes_that_differ_in_the_discharge_dt_share_a_fill_with_its_own_steps(micro_silo, tmp_path):
+    """With ``fill.steps_per_contact`` every fill stage runs at its own Δt, so the settled state
+    does not depend on run.dt: the sweep's fill key leaves run.dt out, and the two fills are
+    indeed the same bits. Without it the stages follow run.dt, and the keys differ."""
+    from siloflow.sweep import _fill_key
+
+    dt = micro_silo.scene["run"]["dt"]
+    own = micro_silo.replace({"fill.steps_per_contact": 20})
+    finer = own.replace({"run.dt": dt / 2})
+    assert _fill_key(own) == _fill_key(finer)
+    assert _fill_key(micro_silo) != _fill_key(micro_silo.replace({"run.dt": dt / 2}))
+    assert _fill_key(own) != _fill_key(own.replace({"material.friction": 0.4}))
+    own.fill(out=tmp_path / "a")
+    finer.fill(out=tmp_path / "b")
+    a, b = (pq.read_table(tmp_path / d / "settled.parquet") for d in ("a", "b"))
+    assert a.num_rows == micro_silo.scene["particles"]["count"]
+    assert a.equals(b)

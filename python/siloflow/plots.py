@@ -4,6 +4,9 @@ The figures are drawn with matplotlib's Agg canvas (no display, no change to the
 backend). Each function takes an :class:`siloflow.analysis.Analysis`, a list of
 :class:`siloflow.Run`, or a list of run directories, writes one PNG and returns its path.
 Velocities are drawn as the downward speed −v_z (the paper's Fig. 2 keeps the sign).
+A legend that quotes a fitted parameter gives its quoted error (scaled by √(χ²/dof) where that
+exceeds 1, "errors × s"), the fit's χ²/dof with its dof, and "model rejected (p < 0.001)" where
+the p-value of χ² is below 0.001.
 """
 
 from __future__ import annotations
@@ -74,6 +77,22 @@ def _fmt(v: float, e: float) -> str:
     return f"{v:.3g} ± {e:.2g}"
 
 
+def _quality(f: an.Fit) -> str:
+    """A fit's quality for its legend label: χ²/dof with its dof, the factor √(χ²/dof) of the
+    quoted errors where it exceeds 1, and a model the data reject (p < 0.001)."""
+    if f.dof <= 0 or not np.isfinite(f.chi2):
+        return "dof 0, no χ² test"
+    def num(x: float) -> str:
+        return f"{x:.3g}" if abs(x) < 1000 else f"{x:.0f}"
+
+    q = f"χ²/dof = {num(f.chi2_dof)} (dof {f.dof})"
+    if f.error_scale > 1.0:
+        q += f", errors × {num(f.error_scale)}"
+    if f.model_rejected:
+        q += ", model rejected (p < 0.001)"
+    return q
+
+
 def fig2(runs: RunsLike, path: str | Path) -> Path:
     """Paper Fig. 2: (a) v(r) per R with standard errors; (b) the collapse v/v(0) against r/R with
     the fitted (1 − (r/R)²)^(1/ν_v) and the paper's √(1 − (r/R)²) (Eq. 1); inset: v(0) against
@@ -113,7 +132,7 @@ def fig2(runs: RunsLike, path: str | Path) -> Path:
                 ax2.errorbar(xs[ok], ys[ok], yerr=np.nan_to_num(es[ok]), fmt="o", ms=4, capsize=2,
                              mfc="none", color=c)
         ax2.plot(x, an.profile_shape(vc["nu"], x=x), "k-",
-                 label=f"(1 − (r/R)²)^(1/ν), ν = {_fmt(vc['nu'], vc.err('nu'))}")
+                 label=f"(1 − (r/R)²)^(1/ν), ν = {_fmt(vc['nu'], vc.err('nu'))}\n{_quality(vc)}")
     else:
         ax2.text(0.5, 0.5, "collapse fit skipped:\n" + a.skipped.get("v_collapse", ""),
                  transform=ax2.transAxes, ha="center", fontsize=8, wrap=True)
@@ -135,7 +154,7 @@ def fig2(runs: RunsLike, path: str | Path) -> Path:
         ins.plot(line, line, "k--", lw=1, label="v(0) = √(2gR)")
         cfit = a.v0_scaling
         ins.plot(line, cfit["c"] * line, "-", color="tab:red", lw=1,
-                 label=f"c = {_fmt(cfit['c'], cfit.err('c'))}")
+                 label=f"c = {_fmt(cfit['c'], cfit.err('c'))}\n{_quality(cfit)}")
         ins.errorbar(s, t["v0"].to_numpy(), yerr=t["v0_se"].to_numpy(), fmt="o", ms=3, color="k")
         ins.set_xlim(lo, hi)
         ins.set_xlabel("√(2gR) (m/s)", fontsize=7)
@@ -179,7 +198,7 @@ def fig3(runs: RunsLike, path: str | Path) -> Path:
                 ax2.errorbar(xs[ok], ys[ok], yerr=np.nan_to_num(es[ok]), fmt="s", ms=4, capsize=2,
                              mfc="none", color=c)
         ax2.plot(x, an.profile_shape(pc["nu"], x=x), "k-",
-                 label=f"(1 − (r/R)²)^(1/ν), ν = {_fmt(pc['nu'], pc.err('nu'))}")
+                 label=f"(1 − (r/R)²)^(1/ν), ν = {_fmt(pc['nu'], pc.err('nu'))}\n{_quality(pc)}")
     else:
         ax2.text(0.5, 0.5, "collapse fit skipped:\n" + a.skipped.get("phi_collapse", ""),
                  transform=ax2.transAxes, ha="center", fontsize=8, wrap=True)
@@ -200,7 +219,7 @@ def fig3(runs: RunsLike, path: str | Path) -> Path:
         if pf is not None:
             rr = np.linspace(0.8 * R_all.min(), 1.2 * R_all.max(), 200)
             ins.plot(rr, an.phi0_model(rr, pf["phi_inf"], pf["alpha"], pf["beta"]), "-", color="tab:red",
-                     lw=1, label=f"φ∞ = {_fmt(pf['phi_inf'], pf.err('phi_inf'))}")
+                     lw=1, label=f"φ∞ = {_fmt(pf['phi_inf'], pf.err('phi_inf'))}\n{_quality(pf)}")
             ins.legend(fontsize=6, loc="lower right")
         else:
             ins.set_title("φ(0)(R) fit skipped", fontsize=6)
@@ -229,19 +248,20 @@ def fig_w(runs: RunsLike, path: str | Path) -> Path:
     if a.w_eq3 is not None and a.phi0_fit is not None:
         pf, f = a.phi0_fit, a.w_eq3
         ax1.plot(rr, an.w_eq3_model(rr, f["C"], a.rho, a.g, an.phi0_model(rr, pf["phi_inf"], pf["alpha"], pf["beta"])),
-                 "-", color="tab:red", label=f"Eq. 3 (3D): C = {_fmt(f['C'], f.err('C'))}")
+                 "-", color="tab:red", label=f"Eq. 3 (3D): C = {_fmt(f['C'], f.err('C'))}\n{_quality(f)}")
     elif a.w_eq3_measured_phi0 is not None:
         f = a.w_eq3_measured_phi0
         phi0 = a.phi_collapse.tables["per_R"]["phi0"].to_numpy() if a.phi_collapse is not None else None
         if phi0 is not None:
             ax1.plot(R, an.w_eq3_model(R, f["C"], a.rho, a.g, phi0), "x", ms=9, color="tab:red",
-                     label=f"Eq. 3 with measured φ(0): C = {_fmt(f['C'], f.err('C'))}")
+                     label=f"Eq. 3 with measured φ(0): C = {_fmt(f['C'], f.err('C'))}\n{_quality(f)}")
     if a.beverloo is not None:
         b = a.beverloo
         ok = 2 * rr > b["k"] * a.d
         ax1.plot(rr[ok], an.beverloo_model(rr[ok], b["C"], b["k"], a.rho, a.phi_b, a.g, a.d), "--",
                  color="tab:blue",
-                 label=f"Beverloo (φ_b = {a.phi_b:g}): C = {_fmt(b['C'], b.err('C'))}, k = {_fmt(b['k'], b.err('k'))}")
+                 label=f"Beverloo (φ_b = {a.phi_b:g}): C = {_fmt(b['C'], b.err('C'))}, k = {_fmt(b['k'], b.err('k'))}"
+                 f"\n{_quality(b)}")
     ax1.set_xscale("log")
     ax1.set_yscale("log")
     ax1.set_xlim(rr[0], rr[-1])
@@ -265,7 +285,7 @@ def fig_w(runs: RunsLike, path: str | Path) -> Path:
         t = fm.tables["per_R"]
         ax2.errorbar(t["R"].to_numpy(), t["reduced"].to_numpy(), yerr=t["reduced_se"].to_numpy(), fmt="o",
                      color="k", capsize=2, label="measured φ(0)")
-        ax2.axhline(fm["C"], color="tab:red", lw=1, label=f"C = {_fmt(fm['C'], fm.err('C'))}")
+        ax2.axhline(fm["C"], color="tab:red", lw=1, label=f"C = {_fmt(fm['C'], fm.err('C'))}\n{_quality(fm)}")
     if a.eq3_constant_from_profiles is not None:
         cp, ce = a.eq3_constant_from_profiles.value, a.eq3_constant_from_profiles.se
         ax2.axhspan(cp - ce, cp + ce, color="tab:green", alpha=0.25,

@@ -8,10 +8,19 @@ Loads finished runs (``run.json`` with ``"complete": true``), or the finished ru
 * ``fig3.png`` (paper Fig. 3: φ(r), the collapse φ/φ(0), φ(0)(R)),
 * ``w_of_R.png`` (W(R) with the Eq. 3 and Beverloo fits),
 * ``sweep.parquet`` (one row per run, every field with its ``unit`` metadata),
-* ``fits.json`` (every fitted parameter with its error, χ², dof, and the fits that were skipped
-  with the reason),
+* ``fits.json`` (every fit's parameters with their quoted ``errors`` and their
+  ``errors_unscaled``, ``error_scale``, ``chi2``, ``dof``, ``chi2_dof``, ``p_value`` and
+  ``model_rejected``, and the fits that were skipped with the reason),
 * ``ensemble.parquet`` (a sweep with several seeds per scene: W's SE from the spread across
   seeds beside the mean blocking SE, :mod:`siloflow.ensemble`; the W(R) fits then use it).
+
+Errors follow the PDG (Birge) convention: the errors from the measured standard errors
+(``errors_unscaled``, ``curve_fit`` with ``absolute_sigma``) are scaled by √(χ²/dof) where
+χ²/dof > 1 (``error_scale``; 1 where χ²/dof ≤ 1 or dof = 0), and everything propagated from a fit
+(C ± C_err_total, the Eq. 3 constant predicted by the profiles) uses the scaled errors. A fit whose
+χ² has a p-value P(χ²_dof ≥ χ²) below 0.001 is marked as one its model does not describe
+(``model_rejected``, the text and the legends). The text, the legends and ``fits.json`` give
+χ²/dof with its dof for every fit.
 
 Fits that need more radii than given (φ(0)(R) has 3 parameters, Beverloo 2) are skipped and
 reported, the figures are still made. Reference: Maza et al., AIP Conf. Proc. 1542, 674 (2013).
@@ -35,7 +44,7 @@ from . import plots
 from .atomic import atomic_path, write_text
 from .cmdline import ArgumentParser, run_subcommand
 
-__all__ = ["report", "main", "summary_text", "continuity_lines", "chi2_dof_plausible"]
+__all__ = ["report", "main", "summary_text", "continuity_lines", "chi2_dof_plausible", "fit_quality"]
 
 #: Units of the sweep table's columns (written as Arrow field metadata ``unit``).
 SWEEP_UNITS = {
@@ -50,6 +59,16 @@ SWEEP_UNITS = {
     "W_prof_centred": "kg/s",
     "W_prof_centred_se": "kg/s",
     **{f"dec_{t}{s}": "kg/s" for t in an.DECOMPOSITION_TERMS for s in ("", "_se")},
+    **{f"dec_{t}{s}": "kg/s" for t in an.DECOMPOSITION_ESTIMATES for s in ("", "_se")},
+    "v0_pooled": "m/s",
+    "v0_shape_factor": "1",
+    "v0_nu_v": "1",
+    "v0_source": "",
+    "v0_over_sqrt_2gR": "1",
+    "v0_within_10pct": "",
+    "flags": "",
+    "flagged": "",
+    "transient_at_bound": "",
     "v0": "m/s",
     "v0_se": "m/s",
     "phi0": "1",
@@ -152,18 +171,39 @@ def _pm(f: an.Fit | None, name: str) -> str:
     return f"{v:.4g} ± {e:.2g}"
 
 
+def _p_text(p: float) -> str:
+    return f"p = {p:.2g}" if p > 0 else "p below 1e-300"
+
+
+def fit_quality(f: an.Fit) -> str:
+    """How well a fit describes its data, for the text: χ²/dof with its dof, the scale of the
+    quoted errors where it is not 1, and a remark where the model does not describe the data
+    (p-value of χ² below 0.001: ``Fit.model_rejected``) or where χ²/dof is far from 1 without that
+    (:func:`chi2_dof_plausible`: the errors do not describe the scatter)."""
+    if f.dof <= 0 or not math.isfinite(f.chi2):
+        return "dof 0: no chi2 test, errors unscaled"
+    parts = [f"chi2/dof = {f.chi2_dof:.2f} (dof {f.dof})"]
+    if f.error_scale > 1.0:
+        parts.append(f"errors scaled by sqrt(chi2/dof) = {f.error_scale:.2f}")
+    if f.model_rejected:
+        parts.append(f"p < 0.001 ({_p_text(f.p_value)}): the model does not describe the data")
+    elif not chi2_dof_plausible(f.chi2, f.dof):
+        if f.chi2_dof > 1.0:
+            parts.append(f"{_p_text(f.p_value)}, model not rejected; far above 1: the errors understate the scatter")
+        else:
+            parts.append(f"{_p_text(f.p_value)}; far below 1: the errors overstate the scatter")
+    return "; ".join(parts)
+
+
 def summary_text(a: an.Analysis) -> str:
-    """A short plain-text summary of the fits (and of the fits that were skipped)."""
+    """A short plain-text summary of the fits (and of the fits that were skipped). Every fit
+    quotes its χ²/dof and dof (:func:`fit_quality`); errors are the quoted ones (scaled by
+    √(χ²/dof) where it exceeds 1)."""
     lines = [f"siloflow report: {len(a.runs)} run(s), R = " + ", ".join(f"{r.R:.4g}" for r in a.runs) + " m"]
     vc, pc, vs = a.v_collapse, a.phi_collapse, a.v0_scaling
 
     def chi(f: an.Fit | None) -> str:
-        if f is None or not math.isfinite(f.chi2_dof):
-            return ""
-        flag = ""
-        if not chi2_dof_plausible(f.chi2, f.dof):
-            flag = ": far from 1, the errors or the model do not describe the scatter"
-        return f"  (chi2/dof = {f.chi2_dof:.2f}{flag})"
+        return "" if f is None else f"  ({fit_quality(f)})"
 
     lines.append(f"  nu_v   = {_pm(vc, 'nu')}  (paper 2){chi(vc)}")
     lines.append(f"  nu_phi = {_pm(pc, 'nu')}  (paper 4){chi(pc)}")
@@ -172,7 +212,7 @@ def summary_text(a: an.Analysis) -> str:
         ratios = ", ".join(f"{x:.3f}" for x in rt["ratio"])
         ok = all(rt["within_10pct"])
         lines.append(
-            f"  v0/sqrt(2gR) = {_pm(vs, 'c')} (fit); per R: {ratios}; "
+            f"  v0/sqrt(2gR) = {_pm(vs, 'c')} (fit; {fit_quality(vs)}); per R: {ratios}; "
             f"{'all' if ok else 'not all'} within 10 % (paper: within 10 %)"
         )
     else:
@@ -195,14 +235,15 @@ def summary_text(a: an.Analysis) -> str:
     tot = ""
     if a.w_eq3 is not None and "C_err_total" in a.w_eq3.extra:
         tot = f" (± {a.w_eq3.extra['C_err_total']:.2g} with the phi(0)(R) errors)"
+    lines.append(f"  Eq. 3 (3D) C = {_pm(a.w_eq3, 'C')}{tot}{chi(a.w_eq3)}")
     lines.append(
-        f"  Eq. 3 (3D) C = {_pm(a.w_eq3, 'C')}{tot}{chi(a.w_eq3)}; "
-        f"with measured phi(0): C = {_pm(a.w_eq3_measured_phi0, 'C')}{chi(a.w_eq3_measured_phi0)}"
+        f"  Eq. 3 with measured phi(0): C = {_pm(a.w_eq3_measured_phi0, 'C')}{chi(a.w_eq3_measured_phi0)}"
     )
     if a.eq3_constant_from_profiles is not None:
         cp = a.eq3_constant_from_profiles
         lines.append(
             f"  C predicted by the profiles, pi sqrt(2) c / (1 + 1/nu_v + 1/nu_phi) = {cp.value:.4g} ± {cp.se:.2g}"
+            " (from the quoted errors of nu_v, nu_phi, c)"
         )
     b = a.beverloo
     if b is not None:
@@ -221,14 +262,18 @@ def summary_text(a: an.Analysis) -> str:
                 f"{r['W_mean_se']:.2g} kg/s; one run's SE from the spread {r['W_seed_sd']:.3g} kg/s, "
                 f"mean blocking SE {r['W_blocking_se']:.3g} kg/s, ratio {r['seed_sd_over_blocking_se']:.3g}"
             )
+    lines.extend(v0_lines(a))
+    lines.extend(steadiness_lines(a))
     lines.extend(continuity_lines(a))
     return "\n".join(lines)
 
 
 def chi2_dof_plausible(chi2: float, dof: int) -> bool:
-    """Whether χ² is consistent with its ``dof`` degrees of freedom: χ²/dof has mean 1 and
-    standard deviation √(2/dof) for a correct model with correct errors, so a value more than
-    3 of those from 1 says the errors or the model are wrong."""
+    """Whether χ²/dof is near 1: χ²/dof has mean 1 and standard deviation √(2/dof) for a correct
+    model with correct errors, so a value more than 3 of those from 1 says the errors do not
+    describe the scatter (too small above 1, too large below). That the model does not describe the
+    data is the stricter test of the p-value, ``Fit.model_rejected`` (p < 0.001), which the text
+    and ``fits.json`` report separately."""
     if dof <= 0 or not math.isfinite(chi2):
         return True
     return abs(chi2 / dof - 1.0) <= 3.0 * math.sqrt(2.0 / dof)
@@ -240,23 +285,94 @@ def _est(v: float, se: float) -> str:
     return f"{v:.4g} ± {se:.2g}" if math.isfinite(se) else f"{v:.4g}"
 
 
+def _nan(row: dict[str, Any], key: str) -> float:
+    v = row.get(key)
+    return math.nan if v is None else float(v)
+
+
 def continuity_lines(a: an.Analysis) -> list[str]:
     """The continuity check per radius for both prisms (the paper's, z ∈ [0, h], and the one
-    centred on the plane), and the flux decomposition's terms of W_paper − W (kg/s)."""
+    centred on the plane), and the flux decomposition's terms of W_paper − W_counted (kg/s).
+
+    Where the run has a decomposition, W_paper, W_centred and W_counted are the decomposition's
+    own (its fine snapshots), so that the four terms add up to W_paper − W_counted as printed;
+    otherwise W_paper and W_centred are ρ ∫ φ v dA of the packing snapshots."""
     lines = ["  continuity, W counted against rho * integral of phi v dA (kg/s):"]
     for row in a.sweep.iter_rows(named=True):
-        w, paper, centred = row["W"], row.get("W_prof_paper", math.nan), row.get("W_prof_centred", math.nan)
+        terms = [(t, _nan(row, f"dec_{t}"), _nan(row, f"dec_{t}_se")) for t in an.DECOMPOSITION_TERMS]
+        dec = all(math.isfinite(v) for _, v, _ in terms) and math.isfinite(_nan(row, "dec_w_paper"))
+        if dec:
+            w, w_se = _nan(row, "dec_w_counted"), _nan(row, "dec_w_counted_se")
+            paper, paper_se = _nan(row, "dec_w_paper"), _nan(row, "dec_w_paper_se")
+            centred, centred_se = _nan(row, "dec_w_centred"), _nan(row, "dec_w_centred_se")
+            source = "the decomposition's snapshots"
+        else:
+            w, w_se = row["W"], row["W_se"]
+            paper, paper_se = _nan(row, "W_prof_paper"), _nan(row, "W_prof_paper_se")
+            centred, centred_se = _nan(row, "W_prof_centred"), _nan(row, "W_prof_centred_se")
+            source = "the packing snapshots"
         rel = f" ({(paper / w - 1) * 100:+.1f} %)" if math.isfinite(paper) and w else ""
-        line = (
-            f"    R = {row['R']:.4g} m: W = {_est(w, row['W_se'])}; paper's prism {_est(paper, row.get('W_prof_paper_se', math.nan))}"
-            f"{rel}, centred prism {_est(centred, row.get('W_prof_centred_se', math.nan))}"
+        lines.append(
+            f"    R = {row['R']:.4g} m ({source}): W counted = {_est(w, w_se)}; paper's prism {_est(paper, paper_se)}"
+            f"{rel}, centred prism {_est(centred, centred_se)}"
         )
-        lines.append(line)
-        terms = [(t, row.get(f"dec_{t}", math.nan), row.get(f"dec_{t}_se", math.nan)) for t in an.DECOMPOSITION_TERMS]
-        if all(math.isfinite(v) for _, v, _ in terms):
+        if dec:
+            total = sum(v for _, v, _ in terms)
             lines.append(
-                "      W_paper - W = " + ", ".join(f"{t} {v:+.3g} ± {se:.2g}" for t, v, se in terms)
+                "      W_paper - W_counted = " + ", ".join(f"{t} {v:+.3g} ± {se:.2g}" for t, v, se in terms)
+                + f" (sum {total:+.4g}; W_paper - W_counted = {paper - w:+.4g})"
             )
+    return lines
+
+
+def _run_name(row: dict[str, Any]) -> str:
+    """A run's name for the text: "SCENE seed N" for a sweep's run directory
+    (``runs/scene=SCENE/seed=N``), else the directory's name."""
+    p = Path(str(row.get("path") or ""))
+    parts = dict(q.split("=", 1) for q in p.parts[-2:] if "=" in q)
+    if "scene" in parts and "seed" in parts:
+        return f"{parts['scene']} seed {parts['seed']}"
+    return p.name or f"R = {row['R']:.4g} m"
+
+
+def v0_lines(a: an.Analysis) -> list[str]:
+    """Each run's measured v(0) against √(2gR) (the estimator of docs/physics.md §8, from the
+    crossings, not from a fit), naming every run outside the paper's 10 %."""
+    lines = ["  v(0)/sqrt(2gR) measured per run (pooled central crossings / fitted shape factor):"]
+    outside = []
+    for row in a.sweep.iter_rows(named=True):
+        ratio = _nan(row, "v0_over_sqrt_2gR")
+        scene = _run_name(row)
+        tag = ""
+        if math.isfinite(ratio) and abs(ratio - 1.0) > 0.10:
+            tag = "  OUTSIDE the paper's 10 %"
+            outside.append(f"{scene} ({ratio:.3f})")
+        lines.append(
+            f"    R = {row['R']:.4g} m, {scene}: v(0) = {_est(row['v0'], row['v0_se'])} m/s = {ratio:.3f} sqrt(2gR)"
+            f" (pooled {_nan(row, 'v0_pooled'):.4g}, shape factor {_nan(row, 'v0_shape_factor'):.4f}, nu_v {_nan(row, 'v0_nu_v'):.3g}){tag}"
+        )
+    lines.append(
+        "    outside the paper's 10 %: " + (", ".join(outside) if outside else "none")
+    )
+    return lines
+
+
+def steadiness_lines(a: an.Analysis) -> list[str]:
+    """The runs that carry steadiness flags (docs/physics.md §9: z = 2, a false alarm per test
+    about 5 % of stationary runs), and the runs whose run.json predates the flags."""
+    lines = ["  steadiness flags (z = 2; each test flags about 5 % of stationary runs by chance):"]
+    flagged, unassessed = [], []
+    for row in a.sweep.iter_rows(named=True):
+        scene = _run_name(row)
+        if row.get("flags") is None:
+            unassessed.append(scene)
+        elif row["flags"]:
+            flagged.append(f"{scene}: {row['flags']}")
+    n = a.sweep.height
+    lines.append(f"    {len(flagged)} of {n} run(s) flagged" + (":" if flagged else ""))
+    lines.extend(f"      {f}" for f in flagged)
+    if unassessed:
+        lines.append(f"    not assessed (run.json without steadiness): {', '.join(unassessed)}")
     return lines
 
 
@@ -306,6 +422,10 @@ def report(
         "runs": [{"path": str(r.out), "R": r.R} for r in a.runs],
         "constants": {"rho": a.rho, "g": a.g, "d": a.d, "phi_b": a.phi_b},
         "paper": {"nu_v": 2.0, "nu_phi": 4.0, "v0_over_sqrt_2gR": 1.0, "eq3_constant": an.eq3_constant(2.0, 4.0)},
+        "error_convention": (
+            "errors = errors_unscaled * error_scale, error_scale = sqrt(max(1, chi2/dof)) (1 where "
+            "dof = 0; PDG/Birge); model_rejected: p_value = P(chi2_dof >= chi2) < 0.001"
+        ),
         "fits": fits,
         "skipped": {_FIT_KEYS.get(k, k): v for k, v in a.skipped.items()},
         "w_errors": a.w_errors,

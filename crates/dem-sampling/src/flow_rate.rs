@@ -540,6 +540,79 @@ pub fn steady_state(series: &[FlowInterval], criteria: &SteadyCriteria) -> Resul
     Ok(st)
 }
 
+/// The steadiness tests of [`steady_state`] on a whole window, with no truncation: is the
+/// sampling window itself steady?
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WindowSteadiness {
+    /// The window's statistics (`start_index` 0, `mser` NaN, `steady` = both tests pass).
+    pub stats: SteadyState,
+    /// |b| / SE(b), the slope's distance from zero in its standard errors.
+    pub slope_z: f64,
+    /// |W̄₁ − W̄₂| / √(SE₁² + SE₂²), the halves' difference in its standard errors.
+    pub halves_z: f64,
+    /// |b| ≤ z SE(b).
+    pub slope_ok: bool,
+    /// |W̄₁ − W̄₂| ≤ z √(SE₁² + SE₂²).
+    pub halves_ok: bool,
+}
+
+/// The slope and halves tests of [`steady_state`] at `z` standard errors on every interval of
+/// `series` (no truncation point): each raises a false alarm with probability 2(1 − Φ(z)) on a
+/// stationary series of independent intervals (4.55 % at z = 2). An exactly constant series
+/// passes (both statistics 0). Errors with fewer than 4 intervals, a z that is not finite and
+/// > 0, or a W or time that is not finite.
+pub fn window_steadiness(series: &[FlowInterval], z: f64) -> Result<WindowSteadiness> {
+    check_positive("z", z, "standard errors")?;
+    if series.len() < 4 {
+        return Err(SamplingError::LengthMismatch {
+            field: "series",
+            len: series.len(),
+            expected: 4,
+            reference: "the fewest intervals the slope and halves tests take",
+        });
+    }
+    for (i, s) in series.iter().enumerate() {
+        for (field, v) in [
+            ("series.w", s.w),
+            ("series.t_start", s.t_start),
+            ("series.t_end", s.t_end),
+        ] {
+            if !v.is_finite() {
+                return Err(SamplingError::ElementOutOfRange {
+                    field,
+                    index: i,
+                    component: None,
+                    value: v,
+                    allowed: "finite".into(),
+                });
+            }
+        }
+    }
+    let mut st = window_stats(series, 0, f64::NAN);
+    let ratio = |num: f64, den: f64| {
+        if num == 0.0 {
+            0.0
+        } else {
+            num / den
+        }
+    };
+    let slope_z = ratio(st.slope.abs(), st.slope_se);
+    let halves_z = ratio(
+        (st.first_half_mean - st.second_half_mean).abs(),
+        st.first_half_se.hypot(st.second_half_se),
+    );
+    let slope_ok = slope_z <= z;
+    let halves_ok = halves_z <= z;
+    st.steady = slope_ok && halves_ok;
+    Ok(WindowSteadiness {
+        stats: st,
+        slope_z,
+        halves_z,
+        slope_ok,
+        halves_ok,
+    })
+}
+
 /// Flow rate from profiles, with its standard error.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ProfileFlowRate {
@@ -642,6 +715,88 @@ mod tests {
             }
             out.push(t);
         }
+    }
+
+    /// P(|T| > z) for Student's t with `nu` degrees of freedom, by Simpson's rule on the
+    /// unnormalised density (1 + t²/ν)^(−(ν+1)/2) over [0, 400] (the tail beyond is < 1e-20).
+    fn student_two_sided_tail(z: f64, nu: f64) -> f64 {
+        let f = |t: f64| (1.0 + t * t / nu).powf(-(nu + 1.0) / 2.0);
+        let simpson = |a: f64, b: f64, n: usize| {
+            let h = (b - a) / n as f64;
+            let mut s = f(a) + f(b);
+            for i in 1..n {
+                s += f(a + i as f64 * h) * if i % 2 == 1 { 4.0 } else { 2.0 };
+            }
+            s * h / 3.0
+        };
+        simpson(z, 400.0, 400_000) / simpson(0.0, 400.0, 400_000)
+    }
+
+    /// The window tests' false-alarm rate on stationary series: 20 000 series of m = 20
+    /// independent Gaussian intervals. The slope over its fitted SE is Student-t with m − 2 = 18
+    /// degrees of freedom, so |b|/SE(b) > 2 with probability 6.1 % (not the normal 4.55 %); the
+    /// halves' statistic (two means of 10 with their own SEs, equal variances) is close to the
+    /// same t (Welch–Satterthwaite ν ≈ 18). The binomial SD of a rate p from n trials is
+    /// √(p(1 − p)/n) = 0.0017 here; the slope is held to 4 SDs, the halves to 4 SDs plus the
+    /// Welch approximation's 0.005.
+    #[test]
+    fn the_window_tests_false_alarm_rate_is_students() {
+        let mut rng = SplitMix64::new(20261221);
+        let (trials, m) = (20_000usize, 20usize);
+        let (mut slope_alarms, mut halves_alarms, mut any) = (0usize, 0usize, 0usize);
+        for _ in 0..trials {
+            let series: Vec<FlowInterval> = (0..m)
+                .map(|i| FlowInterval {
+                    t_start: 0.1 * i as f64,
+                    t_end: 0.1 * (i + 1) as f64,
+                    count: 0,
+                    w: 50.0 + 3.0 * rng.normal(),
+                })
+                .collect();
+            let w = window_steadiness(&series, 2.0).unwrap();
+            slope_alarms += usize::from(!w.slope_ok);
+            halves_alarms += usize::from(!w.halves_ok);
+            any += usize::from(!w.stats.steady);
+        }
+        let p_t = student_two_sided_tail(2.0, (m - 2) as f64);
+        assert!((p_t - 0.0608).abs() < 2e-4, "t tail {p_t}");
+        let sd = (p_t * (1.0 - p_t) / trials as f64).sqrt();
+        let rate = |k: usize| k as f64 / trials as f64;
+        assert!(
+            (rate(slope_alarms) - p_t).abs() < 4.0 * sd,
+            "slope rate {}",
+            rate(slope_alarms)
+        );
+        assert!(
+            (rate(halves_alarms) - p_t).abs() < 4.0 * sd + 0.005,
+            "halves rate {}",
+            rate(halves_alarms)
+        );
+        // Either test: at most the sum, at least the larger.
+        assert!(rate(any) <= rate(slope_alarms) + rate(halves_alarms));
+        assert!(rate(any) >= rate(slope_alarms).max(rate(halves_alarms)));
+        // A constant series passes; a trend of 1 SE of W per interval fails the slope test.
+        let flat: Vec<FlowInterval> = (0..m)
+            .map(|i| FlowInterval {
+                t_start: 0.1 * i as f64,
+                t_end: 0.1 * (i + 1) as f64,
+                count: 0,
+                w: 50.0,
+            })
+            .collect();
+        assert!(window_steadiness(&flat, 2.0).unwrap().stats.steady);
+        let trend: Vec<FlowInterval> = flat
+            .iter()
+            .enumerate()
+            .map(|(i, f)| FlowInterval {
+                w: f.w + 3.0 * i as f64 + 0.3 * rng.normal(),
+                ..*f
+            })
+            .collect();
+        let t = window_steadiness(&trend, 2.0).unwrap();
+        assert!(!t.slope_ok && !t.halves_ok, "{t:?}");
+        assert!(window_steadiness(&flat[..3], 2.0).is_err());
+        assert!(window_steadiness(&flat, f64::NAN).is_err());
     }
 
     #[test]

@@ -12,6 +12,7 @@
 //! | [`crossing`] | crossings of z = z0, downward (+1) and upward (−1), time/position/velocity at the crossing instant | roots of z + v_z s + ½ a_z s² = z0 in the step, direction −sign(v_z(s)), x(s) = x + v s + ½ a s², v(s) = v + a s |
 //! | [`prism`] | solid volume per column of a prism over the outlet, column fractions | ΔV = dx² · chord of the sphere through the column centre clipped to [z_lo, z_hi]; φ_col = V / (dx² (z_hi − z_lo)) |
 //! | [`radial`] | φ(r) from columns, v(r) from crossings, v(0), snapshot averages | φ_k = mean of column fractions with centre in bin k; v_k = Σ v_z / Σ d over the crossings in bin k (direction d = ±1: the direction-weighted mean of −\|v_z\|), ratio-estimator SE (= s/√n when all are downward) |
+//! | [`centre`] | v(0): the pooled innermost bins divided by the fitted shape's flux-weighted mean over that disc | v̂(0) = v̄_pool / F, F = ∫₀^X (1 − s)^q ds / ∫₀^X (1 − s)^p ds, p = 1/ν_v + 1/ν_φ, q = p + 1/ν_v |
 //! | [`batch`] | batch-means SEs of v(r) (and a pool of bins, v(0)) and of φ(r) | SE² = B/(B − 1) Σ_b (S_b − v N_b)² / N²; SE = s(φ̄_b)/√B |
 //! | [`decomposition`] | the paper's ρ∫⟨φ⟩⟨v⟩ dA against the counted W: position, weighting and correlation terms, batch-means SEs | u^V = Σ d / Σ 1/\|v_z\| per interval; correlation = −ρ Σ A cov(φ, u^V) |
 //! | [`mod@flow_rate`] | net W from crossings with block / blocking SE, flow series, steady-state detection, W from profiles | W = Σ d_i m_i / (t1 − t0) (down − up); SE = s(W_b)/√n_b; W = −ρ Σ φ_k v_k π (r_{k+1}² − r_k²) |
@@ -23,6 +24,7 @@
 //! on which [`blocking_analysis`], [`velocity_profile`] and [`w_from_profiles`] are evaluated.
 
 pub mod batch;
+pub mod centre;
 pub mod crossing;
 pub mod decomposition;
 pub mod error;
@@ -31,6 +33,7 @@ pub mod prism;
 pub mod radial;
 
 pub use batch::{snapshot_batch_se, BatchedVelocity};
+pub use centre::{centre_velocity, fit_nu_v, flux_weighted_shape, CentreVelocity, NuFit, NuSource};
 pub use crossing::{
     crossings_in_step, detect_crossings, Crossing, OutletPlane, Step, StepCrossings, DOWN, UP,
 };
@@ -38,8 +41,8 @@ pub use decomposition::{flux_decomposition, FluxDecomposition, PrismPair, Term};
 pub use error::{Result, SamplingError};
 pub use flow_rate::{
     block_average, blocking_analysis, flow_rate, flow_series, steady_state, w_from_profiles,
-    BlockEstimate, BlockingAnalysis, BlockingLevel, FlowInterval, FlowRate, Masses,
-    ProfileFlowRate, SteadyCriteria, SteadyState,
+    window_steadiness, BlockEstimate, BlockingAnalysis, BlockingLevel, FlowInterval, FlowRate,
+    Masses, ProfileFlowRate, SteadyCriteria, SteadyState, WindowSteadiness,
 };
 pub use prism::{column_fractions, solid_volume_per_column, PrismGrid};
 pub use radial::{

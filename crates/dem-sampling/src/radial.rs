@@ -33,7 +33,8 @@
 //!   N_k ≤ 0 (no net downward flux) has no mean (NaN).
 //! - v(0): the pooled mean over the innermost `k` bins (r < r_k), [`VelocityProfile::central`];
 //!   for the paper's profile v0 √(1 − (r/R)²) sampled uniformly over the disk r < ρR, the pooled
-//!   mean is v0 · (2/3)(1 − (1 − ρ²)^{3/2})/ρ² ≈ v0 (1 − ρ²/4), a relative bias of about ρ²/4.
+//!   mean is v0 · (2/3)(1 − (1 − ρ²)^{3/2})/ρ² ≈ v0 (1 − ρ²/4), a relative bias of about ρ²/4;
+//!   [`crate::centre`] divides it by the shape's flux-weighted mean over the pooled disc.
 //! - Averaging profiles over snapshots: [`ProfileAccumulator`] (mean and SE = s/√N_snapshots per
 //!   bin).
 //!

@@ -346,13 +346,16 @@ where
             let f = |k: &str| r[k].as_f64().unwrap_or(f64::NAN);
             // v(0) is stored as v_z (negative: downward); said here as a downward speed.
             println!(
-                "{}: W = {} kg/s (from profiles {} kg/s), v(0) = {} m/s downward (sqrt(2gR) = {:.3} m/s), phi(0) = {}; outputs in {}",
+                "{}: W = {} kg/s (from profiles {} kg/s), v(0) = {} m/s downward (measured; {} sqrt(2gR), sqrt(2gR) = {:.3} m/s{}), phi(0) = {}; {}; outputs in {}",
                 summary["status"].as_str().unwrap_or(""),
                 plus_minus(f("w_kg_s"), f("w_se_kg_s")),
                 plus_minus(f("w_from_profiles_kg_s"), f("w_from_profiles_se_kg_s")),
                 plus_minus(-f("v0_m_s"), f("v0_se_m_s")),
+                format_args!("{:.3}", f("v0_over_sqrt_2gR")),
                 f("sqrt_2gR_m_s"),
+                if r["v0_within_10pct_of_sqrt_2gR"] == false { ", outside the paper's 10 %" } else { "" },
                 plus_minus(f("phi0"), f("phi0_se")),
+                steadiness_words(&summary["steadiness"]),
                 out.display()
             );
             if summary["status"] == "interrupted" {
@@ -406,6 +409,21 @@ where
                 RunError::Interrupted(_) => 130,
             }
         }
+    }
+}
+
+/// The final line's words for `run.json`'s `steadiness`: its flags, or that it has none.
+fn steadiness_words(s: &serde_json::Value) -> String {
+    let flags: Vec<&str> = s["flags"]
+        .as_array()
+        .map(|a| a.iter().filter_map(|f| f.as_str()).collect())
+        .unwrap_or_default();
+    if s.is_null() {
+        "steadiness: not assessed".into()
+    } else if flags.is_empty() {
+        "steadiness: no flags".into()
+    } else {
+        format!("steadiness flags: {}", flags.join(", "))
     }
 }
 

@@ -599,6 +599,20 @@ impl Scene {
             ));
         }
         positive("sampling.flow_interval", s.flow_interval)?;
+        // The transient's bound must leave the steadiness test room to pass (docs/physics.md §9).
+        let shortest =
+            dem_sampling::SteadyCriteria::default().min_intervals as f64 * s.flow_interval;
+        if self.outlet.radius > 0.0 && !d.fixed_windows && d.transient < shortest * (1.0 - 1e-9) {
+            return Err(invalid(
+                "discharge.transient",
+                d.transient,
+                &format!(
+                    ">= {shortest} s, the steadiness test's shortest series ({} intervals x sampling.flow_interval = {} s), or discharge.fixed_windows = true",
+                    dem_sampling::SteadyCriteria::default().min_intervals,
+                    s.flow_interval
+                ),
+            ));
+        }
         if !(s.target_relative_se.is_finite() && (0.0..1.0).contains(&s.target_relative_se)) {
             return Err(invalid(
                 "sampling.target_relative_se",
@@ -870,7 +884,11 @@ mod tests {
     #[test]
     fn shipped_scenes_parse_and_validate() {
         for name in [
+            "reduced_R05",
             "reduced_R06",
+            "reduced_R07",
+            "reduced_R08",
+            "tiny_R04",
             "paper_R07",
             "paper_R09",
             "paper_R11",
@@ -880,6 +898,31 @@ mod tests {
             let s = Scene::from_file(Path::new(&path)).unwrap_or_else(|e| panic!("{name}: {e}"));
             assert!(s.derived().unwrap().steps_per_contact > 30.0, "{name}");
         }
+    }
+
+    /// A transient bound shorter than the steadiness test's shortest series (10 flow intervals)
+    /// could only end at the bound: refused, naming both numbers, unless the windows are fixed
+    /// or the scene has no outlet (a fill only).
+    #[test]
+    fn a_transient_bound_too_short_for_the_steadiness_test_is_refused() {
+        let mut s = Scene::from_toml(&reduced()).unwrap();
+        s.discharge.transient = 0.5;
+        let e = s.validate().unwrap_err().to_string();
+        assert_eq!(
+            e,
+            "invalid discharge.transient = 0.5: allowed >= 1 s, the steadiness test's shortest series (10 intervals x sampling.flow_interval = 0.1 s), or discharge.fixed_windows = true"
+        );
+        s.sampling.flow_interval = 0.05;
+        s.validate().unwrap();
+        s.sampling.flow_interval = 0.1;
+        s.discharge.transient = 1.0;
+        s.validate().unwrap();
+        s.discharge.transient = 0.5;
+        s.discharge.fixed_windows = true;
+        s.validate().unwrap();
+        s.discharge.fixed_windows = false;
+        s.outlet.radius = 0.0;
+        s.validate().unwrap();
     }
 
     #[test]

@@ -45,6 +45,7 @@ fn reinsertion_lands_on_the_surface_and_the_stop_rules_end_the_phases() {
     s.output.particle_snapshot_interval = 0.1;
     s.discharge.transient = 3.0;
     s.discharge.duration = 3.0;
+    s.discharge.fixed_windows = false;
     s.sampling.target_relative_se = 0.1;
     s.sampling.min_configurations = 5;
     let out = tmp("surface");

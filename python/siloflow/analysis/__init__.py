@@ -35,9 +35,10 @@ Conventions
   and :class:`Analysis` (everything :func:`analyze` finds).
 * Every fit returns a :class:`Fit`: a frozen dataclass with the parameters, their one-standard-error
   uncertainties from the covariance matrix (``scipy.optimize.curve_fit`` with
-  ``absolute_sigma=True``, i.e. the errors follow from the data's standard errors and are *not*
-  rescaled by χ²/dof), χ², the degrees of freedom and the number of points, plus named tables where
-  a fit produces per-point or per-radius results.
+  ``absolute_sigma=True``, i.e. from the data's standard errors: ``errors_unscaled``; the quoted
+  ``errors`` and ``cov`` are scaled by √(χ²/dof) where χ²/dof > 1, the PDG/Birge convention), χ²,
+  the degrees of freedom, the p-value of χ² (``model_rejected`` below 0.001) and the number of
+  points, plus named tables where a fit produces per-point or per-radius results.
 * Bad input (too few points for the number of parameters, missing columns, missing keys in
   ``run.json``) raises :class:`ValueError` with a message that names what is wrong.
 """
@@ -47,11 +48,14 @@ from __future__ import annotations
 from siloflow.analysis.collapse import ProfilesLike, collapse_packing, collapse_velocity, fit_profile, profile_shape
 from siloflow.analysis.frames import ArrayLike, Table, crossing_directions
 from siloflow.analysis.pipeline import (
+    DECOMPOSITION_ESTIMATES,
     DECOMPOSITION_TERMS,
     FIT_NAMES,
+    STEADINESS_FLAGS,
     SWEEP_SCHEMA,
     Analysis,
     analyze,
+    steadiness_flags,
     sweep_row,
     sweep_table,
 )
@@ -72,7 +76,10 @@ from siloflow.analysis.scaling import (
 )
 
 __all__ = [
+    "DECOMPOSITION_ESTIMATES",
     "DECOMPOSITION_TERMS",
+    "STEADINESS_FLAGS",
+    "steadiness_flags",
     "PHI_BULK",
     "FIT_NAMES",
     "Analysis",

@@ -299,11 +299,11 @@ def _collapse(
     return Fit(
         model=text,
         params={"nu": nu},
-        errors={"nu": nu_se},
+        errors_unscaled={"nu": nu_se},
         chi2=chi2,
         dof=y.size - len(names),
         n=int(y.size),
-        cov=pcov,
+        cov_unscaled=pcov,
         extra={"radii": float(m)},
         tables={"per_R": per_r, "collapsed": collapsed},
     )
@@ -334,7 +334,10 @@ def collapse_velocity(
     Returns a :class:`Fit` with params ``nu``; tables ``per_R`` (R, v0, v0_se from the joint fit,
     nu_v_R ± nu_v_R_se from each profile fitted alone, bins_used, chi2) and ``collapsed`` (R,
     r_over_R, v_over_v0, err = v_se/v(0), used). The errors on v/v(0) leave out the error of v(0),
-    which is common to a whole profile.
+    which is common to a whole profile. The errors in ``per_R`` (v0_se, nu_v_R_se) are unscaled,
+    from the profiles' standard errors alone: they are the inputs of the v(0) = c √(2gR) fit, whose
+    own χ² tests them; the quoted error of ν (``errors``) is scaled by the collapse's √(χ²/dof)
+    (:class:`Fit`).
     """
     return _collapse(profiles, "v", "v_se", nu0, at, r_max_over_R, min_count, "v", r_p)
 
@@ -356,6 +359,8 @@ def collapse_packing(
     scaling fails very close to the border; ``r_max_over_R`` < 1 leaves those bins out.
 
     Returns a :class:`Fit` with params ``nu``; tables ``per_R`` (R, phi0, phi0_se, nu_phi_R,
-    nu_phi_R_se, bins_used, chi2) and ``collapsed`` (R, r_over_R, phi_over_phi0, err, used).
+    nu_phi_R_se, bins_used, chi2) and ``collapsed`` (R, r_over_R, phi_over_phi0, err, used). As
+    for :func:`collapse_velocity`, the errors in ``per_R`` are unscaled (the inputs of the
+    φ(0)(R) fit) and the quoted error of ν is scaled by √(χ²/dof).
     """
     return _collapse(profiles, "phi", "phi_se", nu0, at, r_max_over_R, min_count, "phi")

@@ -1,6 +1,11 @@
 """Weighted least squares with covariances (``scipy.optimize.curve_fit``), shared by every fit of
-the analysis: the errors follow from the data's standard errors (``absolute_sigma=True``) and are
-not rescaled by χ²/dof."""
+the analysis.
+
+The covariance follows from the data's standard errors (``absolute_sigma=True``); the
+:class:`~siloflow.analysis.results.Fit` keeps it as ``cov_unscaled``/``errors_unscaled`` and quotes
+errors scaled by √(χ²/dof) where χ²/dof > 1 (PDG/Birge convention; ``cov`` is scaled by χ²/dof),
+unscaled where χ²/dof ≤ 1 or dof = 0. A fit whose χ² has a p-value below 0.001 is marked
+``model_rejected``."""
 
 from __future__ import annotations
 
@@ -81,15 +86,17 @@ def _make_fit(
     extra: Mapping[str, float] | None = None,
     tables: Mapping[str, pl.DataFrame] | None = None,
 ) -> Fit:
+    """The :class:`Fit` of ``popt`` with the unscaled covariance ``pcov`` (from ``_fit``); its
+    quoted errors and covariance carry the scale √max(1, χ²/dof)."""
     e = _errors(pcov)
     return Fit(
         model=model_text,
         params={k: float(v) for k, v in zip(names, popt)},
-        errors={k: float(v) for k, v in zip(names, e)},
+        errors_unscaled={k: float(v) for k, v in zip(names, e)},
         chi2=chi2,
         dof=n - len(names),
         n=n,
-        cov=pcov,
+        cov_unscaled=pcov,
         extra=dict(extra or {}),
         tables=dict(tables or {}),
     )

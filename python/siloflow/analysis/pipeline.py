@@ -61,9 +61,20 @@ def _run_w(run: Run) -> Estimate:
 DECOMPOSITION_TERMS = ("position", "weighting", "correlation", "residual")
 
 
+#: The decomposition's own estimates in the sweep table (``dec_<name>``, ``dec_<name>_se``): the
+#: counted W inside R, W_paper (the paper's prism) and W_centred, from the same fine snapshots as
+#: the terms, so that W_paper − W_counted = position + weighting + correlation + residual exactly.
+DECOMPOSITION_ESTIMATES = {"w_counted": "w_counted", "w_paper": "w_paper_estimate", "w_centred": "w_centred_estimate"}
+
+
 def _decomposition_columns(run: Run) -> dict[str, float]:
     dec = run.results.get("flux_decomposition") or {}
     out: dict[str, float] = {}
+    for name, key in DECOMPOSITION_ESTIMATES.items():
+        t = dec.get(key) or {}
+        for suffix, k in (("", "kg_s"), ("_se", "se_kg_s")):
+            v = t.get(k)
+            out[f"dec_{name}{suffix}"] = math.nan if v is None else float(v)
     for term in DECOMPOSITION_TERMS:
         t = dec.get(term) or {}
         for suffix, key in (("", "kg_s"), ("_se", "se_kg_s")):
@@ -90,14 +101,48 @@ SWEEP_SCHEMA: dict[str, Any] = {
     "W_prof_paper_se": pl.Float64,
     "W_prof_centred": pl.Float64,
     "W_prof_centred_se": pl.Float64,
+    **{f"dec_{t}{s}": pl.Float64 for t in DECOMPOSITION_ESTIMATES for s in ("", "_se")},
     **{f"dec_{t}{s}": pl.Float64 for t in DECOMPOSITION_TERMS for s in ("", "_se")},
+    "v0_pooled": pl.Float64,
+    "v0_shape_factor": pl.Float64,
+    "v0_nu_v": pl.Float64,
+    "v0_source": pl.String,
+    "v0_over_sqrt_2gR": pl.Float64,
+    "v0_within_10pct": pl.Boolean,
+    "flags": pl.String,
+    "flagged": pl.Boolean,
+    "transient_at_bound": pl.Boolean,
     "path": pl.String,
 }
+
+#: The steadiness flags a run can carry (run.json ``steadiness.flags``, docs/physics.md §9).
+STEADINESS_FLAGS = (
+    "transient_at_bound",
+    "window_slope",
+    "window_halves",
+    "window_too_short",
+    "series_not_steady",
+    "steady_start_after_sampling",
+)
+
+
+def steadiness_flags(run: Run) -> list[str] | None:
+    """The run's steadiness flags (run.json ``steadiness.flags``), None for a run.json written
+    before the flags existed (unassessed, which is not the same as unflagged)."""
+    st = run.summary.get("steadiness")
+    if not isinstance(st, dict) or not isinstance(st.get("flags"), list):
+        return None
+    return [str(f) for f in st["flags"]]
 
 
 def sweep_row(run: Run) -> dict[str, Any]:
     """One row of :func:`sweep_table` (the columns of :data:`SWEEP_SCHEMA`)."""
     w = _run_w(run)
+    flags = steadiness_flags(run)
+    st = run.summary.get("steadiness") or {}
+    v0, scale = abs(run.result("v0_m_s")), math.sqrt(2.0 * run.g * run.R)
+    ratio = v0 / scale
+    source = run.results.get("v0_source")
     return {
         "R": run.R,
         "R_over_d": run.R / run.d,
@@ -115,6 +160,15 @@ def sweep_row(run: Run) -> dict[str, Any]:
         "W_prof_centred": run.result("w_from_profiles_centred_prism_kg_s"),
         "W_prof_centred_se": run.result("w_from_profiles_centred_prism_se_kg_s"),
         **_decomposition_columns(run),
+        "v0_pooled": abs(run.result("v0_pooled_m_s")),
+        "v0_shape_factor": run.result("v0_shape_factor"),
+        "v0_nu_v": run.result("v0_nu_v"),
+        "v0_source": "measured" if isinstance(source, str) and source.startswith("measured") else "unknown (older run.json)",
+        "v0_over_sqrt_2gR": ratio,
+        "v0_within_10pct": bool(abs(ratio - 1.0) <= 0.10) if math.isfinite(ratio) else None,
+        "flags": None if flags is None else ",".join(flags),
+        "flagged": None if flags is None else bool(flags),
+        "transient_at_bound": st.get("transient_at_bound") if flags is not None else None,
         "path": str(run.out),
     }
 
@@ -127,9 +181,14 @@ def sweep_table(runs: Sequence[Run]) -> pl.DataFrame:
     prism), W_prof_paper(_se) and W_prof_centred(_se) (the same with the paper's prism,
     z ∈ [0, h], and the one centred on the plane), dec_position, dec_weighting, dec_correlation,
     dec_residual and their _se (kg/s, the terms of W_paper − W from ``results.flux_decomposition``;
-    NaN without it), v0, v0_se (m/s,
-    downward speed at the centre as the Rust side measured it), phi0, phi0_se (innermost bin),
-    sqrt_2gR (m/s), path.
+    NaN without it), dec_w_counted, dec_w_paper, dec_w_centred and their _se (the decomposition's
+    own counted W, W_paper and W_centred, of which the terms are the exact differences), v0,
+    v0_se (m/s, downward speed at the centre as the Rust side measured it: the pooled innermost
+    bins divided by the fitted shape's flux-weighted mean, docs/physics.md §8), v0_pooled (the
+    uncorrected pooled mean), v0_shape_factor, v0_nu_v, v0_source ("measured"), v0_over_sqrt_2gR,
+    v0_within_10pct (the paper's claim), phi0, phi0_se (innermost bin), sqrt_2gR (m/s), flags
+    (the steadiness flags, comma-separated; "" for none, null where run.json predates them),
+    flagged, transient_at_bound, path.
     """
     rows = [sweep_row(run) for run in sorted(runs, key=lambda r: r.R)]
     if not rows:

@@ -11,7 +11,7 @@ import polars as pl
 from siloflow._typing import Array
 from siloflow.analysis.fitting import _fit, _make_fit
 from siloflow.analysis.frames import ArrayLike, _arr, _same_len
-from siloflow.analysis.results import Fit
+from siloflow.analysis.results import Fit, error_scale
 
 __all__ = [
     "PHI_BULK",
@@ -145,8 +145,10 @@ def fit_w_eq3(
     φ v over the circular outlet gives R^(5/2) (paper, Discussion). ρ is written out so that C is
     dimensionless with W in kg/s; no π is taken out of C (compare :func:`eq3_constant`).
     φ∞, α, β come from :func:`fit_phi0` and are held fixed. ``errors["C"]`` is the statistical
-    error from W_se; with ``phi0_cov`` (the 3×3 covariance of φ∞, α, β) ``extra`` also holds
-    ``C_err_phi0`` (the error propagated from φ∞, α, β) and ``C_err_total`` (both in quadrature).
+    error from W_se (quoted: scaled by √(χ²/dof) where it exceeds 1, see :class:`Fit`); with
+    ``phi0_cov`` (the 3×3 covariance of φ∞, α, β; pass the φ(0)(R) fit's quoted ``Fit.cov``)
+    ``extra`` also holds ``C_err_phi0`` (the error propagated from φ∞, α, β) and ``C_err_total``
+    (the quoted ``errors["C"]`` and C_err_phi0 in quadrature).
     """
     R_, w, s = _w_inputs(R, W, W_se, rho, g)
     text = "W = C rho sqrt(g) phi_inf (1 - alpha exp(-R/beta)) R^(5/2)"
@@ -170,7 +172,10 @@ def fit_w_eq3(
             jac[k] = (solve(*tp)[0][0] - solve(*tm)[0][0]) / (2 * h)
         var = float(jac @ cov @ jac)
         extra["C_err_phi0"] = math.sqrt(var) if var >= 0 else math.nan
-        extra["C_err_total"] = math.hypot(math.sqrt(pcov[0, 0]), extra["C_err_phi0"])
+        # The statistical part as quoted (scaled by this fit's √max(1, χ²/dof)); phi0_cov is the
+        # quoted covariance of the φ(0)(R) fit (Fit.cov), which carries that fit's scale.
+        c_err = math.sqrt(pcov[0, 0]) * error_scale(chi2, w.size - 1)
+        extra["C_err_total"] = math.hypot(c_err, extra["C_err_phi0"])
     extra.update(phi_inf=phi_inf, alpha=alpha, beta=beta)
     return _make_fit(text, ["C"], popt, pcov, chi2, w.size, extra=extra)
 

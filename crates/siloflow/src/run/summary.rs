@@ -182,6 +182,7 @@ pub fn finish(scene: &Scene, f: &Finished<'_>, out: &Path) -> Result<serde_json:
     // Flow series over the whole discharge, and the steady-state check.
     let mut flow = Vec::new();
     let mut steady = serde_json::Value::Null;
+    let mut steady_state = None;
     if opened && now - st.t_open >= scene.sampling.flow_interval {
         flow = ds::flow_series(
             &all_times,
@@ -193,8 +194,9 @@ pub fn finish(scene: &Scene, f: &Finished<'_>, out: &Path) -> Result<serde_json:
             now,
             scene.sampling.flow_interval,
         )?;
-        if flow.len() >= 10 {
+        if flow.len() >= ds::SteadyCriteria::default().min_intervals {
             if let Ok(s) = ds::steady_state(&flow, &ds::SteadyCriteria::default()) {
+                steady_state = Some(s);
                 steady = json!({
                     "steady": s.steady,
                     "detected_start_time_s": s.start_time,
@@ -207,6 +209,26 @@ pub fn finish(scene: &Scene, f: &Finished<'_>, out: &Path) -> Result<serde_json:
             }
         }
     }
+    let steadiness = steadiness_json(
+        scene,
+        &Steadiness {
+            transient_ended_by: st.log.transient.as_deref(),
+            series: steady_state.as_ref(),
+            window: if opened && t_sample.is_finite() && t_end > t_sample {
+                window_series(
+                    &all_times,
+                    &all_directions,
+                    mass,
+                    t_sample,
+                    t_end,
+                    scene.sampling.flow_interval,
+                )?
+            } else {
+                None
+            },
+            t_sample,
+        },
+    );
     // Tables.
     files::write_parquet(
         &out.join("crossings.parquet"),
@@ -252,6 +274,17 @@ pub fn finish(scene: &Scene, f: &Finished<'_>, out: &Path) -> Result<serde_json:
             json!((2.0 * g * scene.outlet.radius).sqrt()),
         );
         m.insert("steady_state".into(), steady);
+        let scale = (2.0 * g * scene.outlet.radius).sqrt();
+        let ratio = v0.0.abs() / scale;
+        m.insert("v0_over_sqrt_2gR".into(), json!(nan_to_null(ratio)));
+        m.insert(
+            "v0_within_10pct_of_sqrt_2gR".into(),
+            if ratio.is_finite() {
+                json!((ratio - 1.0).abs() <= 0.10)
+            } else {
+                serde_json::Value::Null
+            },
+        );
         m.insert("beverloo_w_kg_s".into(), json!(d.beverloo_w));
     }
     let summary = json!({
@@ -295,6 +328,7 @@ pub fn finish(scene: &Scene, f: &Finished<'_>, out: &Path) -> Result<serde_json:
         "particles_at_end": sim.particles().len(),
         "distinct_ids_at_end": distinct_ids,
         "results": results,
+        "steadiness": steadiness,
         "error_budget": {
             "dt_over_tc": d.t_c_pp.map(|tc| scene.run.dt / tc),
             "steps_per_contact": d.steps_per_contact,
@@ -320,4 +354,104 @@ pub fn finish(scene: &Scene, f: &Finished<'_>, out: &Path) -> Result<serde_json:
     });
     files::write_json(&out.join("run.json"), &summary)?;
     Ok(summary)
+}
+
+/// The threshold of every steadiness test, in standard errors (docs/physics.md §9).
+pub const STEADY_Z: f64 = 2.0;
+
+/// What the steadiness flags are read from.
+struct Steadiness<'a> {
+    /// Why the transient ended (`phases.transient_ended_by`).
+    transient_ended_by: Option<&'a str>,
+    /// The steadiness test of the whole flow series since the opening.
+    series: Option<&'a ds::SteadyState>,
+    /// The slope and halves tests of the sampling window's own flow series.
+    window: Option<ds::WindowSteadiness>,
+    /// Start of the sampling window, s.
+    t_sample: f64,
+}
+
+/// The window's own tests: its whole intervals of `interval` s from `t0`, None with fewer than 4.
+fn window_series(
+    times: &[f64],
+    directions: &[i8],
+    mass: f64,
+    t0: f64,
+    t1: f64,
+    interval: f64,
+) -> Result<Option<ds::WindowSteadiness>, RunError> {
+    let n = ((t1 - t0) / interval + 1e-6).floor();
+    if n < 4.0 {
+        return Ok(None);
+    }
+    let series = ds::flow_series(
+        times,
+        ds::Masses::Directed {
+            mass,
+            direction: directions,
+        },
+        t0,
+        t0 + n * interval,
+        interval,
+    )?;
+    Ok(ds::window_steadiness(&series, STEADY_Z).ok())
+}
+
+/// `run.json`'s `steadiness`: the flags (docs/physics.md §9) and the numbers behind them.
+///
+/// * `transient_at_bound`: the transient ended at `discharge.transient` without the online test
+///   passing (never with `discharge.fixed_windows`, which asks for no test);
+/// * `window_slope`, `window_halves`: the sampling window's own flow series fails the slope or
+///   the halves test at z = [`STEADY_Z`]; `window_too_short`: it has fewer than 4 intervals;
+/// * `series_not_steady`: the test of the whole series since the opening fails;
+///   `steady_start_after_sampling`: its truncation point lies after the sampling began.
+fn steadiness_json(scene: &Scene, s: &Steadiness<'_>) -> serde_json::Value {
+    let mut flags: Vec<&str> = Vec::new();
+    let at_bound = !scene.discharge.fixed_windows
+        && s.transient_ended_by
+            .is_some_and(|w| w.starts_with("upper bound"));
+    if at_bound {
+        flags.push("transient_at_bound");
+    }
+    match &s.window {
+        Some(w) => {
+            if !w.slope_ok {
+                flags.push("window_slope");
+            }
+            if !w.halves_ok {
+                flags.push("window_halves");
+            }
+        }
+        None => flags.push("window_too_short"),
+    }
+    if let Some(ss) = s.series {
+        if !ss.steady {
+            flags.push("series_not_steady");
+        }
+        if s.t_sample < ss.start_time {
+            flags.push("steady_start_after_sampling");
+        }
+    }
+    let window = s.window.map(|w| {
+        json!({
+            "intervals": w.stats.n_intervals,
+            "slope_kg_s2": nan_to_null(w.stats.slope),
+            "slope_se_kg_s2": nan_to_null(w.stats.slope_se),
+            "slope_z": nan_to_null(w.slope_z),
+            "halves_difference_kg_s": nan_to_null(w.stats.first_half_mean - w.stats.second_half_mean),
+            "halves_se_kg_s": nan_to_null(w.stats.first_half_se.hypot(w.stats.second_half_se)),
+            "halves_z": nan_to_null(w.halves_z),
+        })
+    });
+    json!({
+        "z": STEADY_Z,
+        "min_intervals": ds::SteadyCriteria::default().min_intervals,
+        "fixed_windows": scene.discharge.fixed_windows,
+        "flags": flags,
+        "flagged": !flags.is_empty(),
+        "transient_at_bound": at_bound,
+        "window": window,
+        "series_steady": s.series.map(|x| x.steady),
+        "series_steady_start_s": s.series.map(|x| nan_to_null(x.start_time)),
+    })
 }

@@ -192,9 +192,13 @@ pub struct WindowStats {
     pub few_crossings_blocking: Option<ds::BlockingAnalysis>,
     /// W of the downward crossings alone, kg/s.
     pub w_down: f64,
-    /// v(0) ± SE, m/s (negative downwards), and the number of innermost bins pooled.
+    /// v(0) ± SE, m/s (negative downwards): the pooled innermost bins divided by the fitted
+    /// shape's flux-weighted mean over them ([`ds::centre_velocity`]), and the number of bins
+    /// pooled.
     pub v0: (f64, f64),
     pub v0_bins: usize,
+    /// The estimator behind `v0`: the pooled mean, the shape factor and the ν_v it used.
+    pub centre: Option<ds::CentreVelocity>,
     /// φ(0) ± SE (scene's prism).
     pub phi0: (f64, f64),
     /// W from the profiles ± SE, kg/s: φ of the scene's prism, the paper's, the centred one.
@@ -247,6 +251,14 @@ impl WindowStats {
             "profile_se": profile_se,
             "v0_m_s": nan_to_null(self.v0.0),
             "v0_se_m_s": nan_to_null(self.v0.1),
+            "v0_source": if self.centre.is_some() { "measured: the net crossings of the innermost bins (flux-weighted), divided by the fitted shape's flux-weighted mean over them" } else { "none" },
+            "v0_pooled_m_s": nan_to_null(self.centre.map_or(f64::NAN, |c| c.pooled)),
+            "v0_pooled_se_m_s": nan_to_null(self.centre.map_or(f64::NAN, |c| c.pooled_se)),
+            "v0_pooled_r_max_m": nan_to_null(self.centre.map_or(f64::NAN, |c| c.r_max)),
+            "v0_shape_factor": nan_to_null(self.centre.map_or(f64::NAN, |c| c.shape_factor)),
+            "v0_nu_v": nan_to_null(self.centre.map_or(f64::NAN, |c| c.nu_v)),
+            "v0_nu_v_source": self.centre.map(|c| c.nu_source.as_str()),
+            "v0_nu_v_fit_chi2_dof": self.centre.and_then(|c| c.fit).map(|f| nan_to_null(if f.dof > 0 { f.chi2 / f.dof as f64 } else { f64::NAN })),
             "phi0": nan_to_null(self.phi0.0),
             "phi0_se": nan_to_null(self.phi0.1),
             "packing_snapshots": self.packing_snapshots,
@@ -339,7 +351,7 @@ fn snapshot_in(time: f64, t0: f64, t1: f64) -> bool {
 /// * v(r): [`ds::velocity_profile`] of the window's crossings, its SE from
 ///   [`ds::BatchedVelocity`] with B = [`profile_batches`] batches where W has a blocking length;
 ///   v(0) the pooled mean of the innermost k bins, k the smallest holding ≥ 50 net crossings, at
-///   most max(1, nbins/4).
+///   most max(1, nbins/4), divided by the shape factor of [`ds::centre_velocity`].
 /// * φ(r): the mean over the window's snapshots, SE from [`ds::snapshot_batch_se`] with
 ///   min(B, snapshots) batches (s/√n without batches); φ(0) its first bin.
 /// * W from the profiles: [`ds::w_from_profiles`], W = −ρ Σ_k φ_k v_k π (r_{k+1}² − r_k²), for
@@ -408,6 +420,7 @@ pub fn window_stats(
         w_down,
         v0: (f64::NAN, f64::NAN),
         v0_bins: 0,
+        centre: None,
         phi0: (f64::NAN, f64::NAN),
         w_prof: (f64::NAN, f64::NAN),
         w_prof_paper: (f64::NAN, f64::NAN),
@@ -433,16 +446,19 @@ pub fn window_stats(
     if let Some(bv) = &batched {
         vp.se = bv.se_per_bin();
     }
-    // v(0): the innermost bins holding at least 50 net crossings (at most a quarter of R, where
-    // √(1 − (r/R)²) stays within 1.6 % of 1).
+    // v(0): the innermost bins holding at least 50 net crossings (at most a quarter of R), their
+    // pooled mean divided by the fitted shape's flux-weighted mean over them (F ≥ 0.98 there).
     let kmax = (nb / 4).max(1);
     let mut k = 1;
     while k < kmax && vp.count[..k].iter().sum::<i64>() < 50 {
         k += 1;
     }
     stats.v0_bins = k;
-    if let Ok(c) = vp.central(k) {
-        stats.v0 = (c.mean, batched.as_ref().map_or(c.se, |bv| bv.se(0..k)));
+    if let Ok(c) = ds::centre_velocity(&vp, k, batched.as_ref().map(|bv| bv.se(0..k))) {
+        if c.pooled.is_finite() {
+            stats.v0 = (c.v0, c.se);
+            stats.centre = Some(c);
+        }
     }
     let in_window: Vec<&PhiSnapshot<'_>> = input
         .snapshots

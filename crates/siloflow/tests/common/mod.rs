@@ -12,8 +12,10 @@ pub fn tmp(name: &str) -> PathBuf {
     d
 }
 
-/// The micro silo: the tiny scene cut to 500 spheres, R_c = 6.4 r_p, R = 3.84 r_p, a 0.1 s
-/// transient and 0.4 s of sampling, on one thread (a few seconds a run).
+/// The micro silo: the tiny scene cut to 500 spheres, R_c = 6.4 r_p, R = 3.84 r_p, fixed windows
+/// of a 0.1 s transient and 0.4 s of sampling (shorter than the steadiness test's 1 s, so they
+/// must be fixed), on one thread (a few seconds a run). A test of the stop rules lengthens the
+/// windows and sets `discharge.fixed_windows = false`.
 pub fn micro() -> Scene {
     let mut s = Scene::from_file(Path::new(concat!(
         env!("CARGO_MANIFEST_DIR"),
@@ -25,6 +27,7 @@ pub fn micro() -> Scene {
     s.outlet.radius = 0.06;
     s.discharge.transient = 0.1;
     s.discharge.duration = 0.4;
+    s.discharge.fixed_windows = true;
     s.fill.max_time = 2.0;
     s.run.threads = 1;
     s.validate().unwrap();

@@ -1,0 +1,182 @@
+"""Prints the README's tables of a sweep's committed results (Markdown), so that every number the
+README quotes from them can be remade from the files:
+
+    python3 scripts/readme_tables.py results/reduced_sweep_seeds
+
+Reads ``runs.parquet``, ``report/fits.json``, ``report/ensemble.parquet`` and each run's
+``runs/<R>_seed<k>/run.json``. Means over seeds are plain means, with the SE of the mean
+s/√n from the spread across seeds.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import polars as pl
+
+
+def pm(v: float, se: float, digits: int = 2) -> str:
+    """``v ± se`` with the error to ``digits`` significant digits and v to the same decimal."""
+    if not math.isfinite(v):
+        return "n/a"
+    if not (math.isfinite(se) and se > 0):
+        return f"{v:.4g}"
+    dec = max(0, digits - 1 - math.floor(math.log10(se)))
+    return f"{v:.{dec}f} ± {se:.{dec}f}"
+
+
+def run_json(root: Path, scene: str, seed: int) -> dict:
+    return json.loads((root / "runs" / f"{scene.removeprefix('reduced_')}_seed{seed}" / "run.json").read_text())
+
+
+def transient_words(doc: dict) -> str:
+    why = doc["phases"]["transient_ended_by"] or ""
+    t = doc["sampling_window_s"][0] - doc["t_open_s"]
+    if why.startswith("steady flow"):
+        return f"test passed at {t:.1f} s"
+    if why.startswith("upper bound"):
+        return f"bound {t:.1f} s"
+    return f"fixed {t:.1f} s"
+
+
+def per_run(root: Path, runs: pl.DataFrame) -> list[str]:
+    out = [
+        "| R / r_p | seed | W (kg/s) | v(0) measured (m/s) | v(0)/√(2gR) | pooled mean / √(2gR) | transient | sampled (s) | steadiness flags |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in runs.sort(["R", "seed"]).iter_rows(named=True):
+        doc = run_json(root, r["scene"], r["seed"])
+        w0, w1 = doc["sampling_window_s"]
+        ratio = r["v0_over_sqrt_2gR"]
+        mark = " (outside 10 %)" if abs(ratio - 1) > 0.10 else ""
+        flags = r["flags"] or "none"
+        out.append(
+            f"| {r['R_over_d'] * 2:.0f} | {r['seed']} | {pm(r['W'], r['W_se'])} | {pm(r['v0'], r['v0_se'])} | "
+            f"{ratio:.3f}{mark} | {r['v0_pooled'] / r['sqrt_2gR']:.3f} | {transient_words(doc)} | {w1 - w0:.1f} | {flags} |"
+        )
+    return out
+
+
+def per_radius(runs: pl.DataFrame) -> list[str]:
+    out = [
+        "| R / r_p | W, mean of seeds (kg/s) | W from profiles (kg/s) | v(0) measured (m/s) | √(2gR) (m/s) | v(0)/√(2gR) | φ(0), innermost bin | runs flagged |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for (R,), g in runs.sort("R").group_by(["R"], maintain_order=True):
+        n = g.height
+
+        def mean_se(c: str) -> tuple[float, float]:
+            x = g[c].to_numpy().astype(float)
+            return float(x.mean()), float(x.std(ddof=1) / math.sqrt(n))
+
+        w, wp, v, phi = mean_se("W"), mean_se("W_prof"), mean_se("v0"), mean_se("phi0")
+        s2 = float(g["sqrt_2gR"][0])
+        flagged = int(g["flagged"].sum())
+        out.append(
+            f"| {float(g['R_over_d'][0]) * 2:.0f} | {pm(*w)} | {pm(*wp)} | {pm(*v)} | {s2:.3f} | {pm(v[0] / s2, v[1] / s2)} | "
+            f"{pm(*phi)} | {flagged} of {n} |"
+        )
+    return out
+
+
+FIT_ROWS = [
+    ("velocity_collapse", "nu", "ν_v", "2"),
+    ("packing_collapse", "nu", "ν_φ", "4"),
+    ("v0_vs_sqrt_2gR", "c", "c in v(0) = c √(2gR) (joint-fit amplitudes)", "1 (within 10 %)"),
+    ("phi0_of_R", "phi_inf", "φ∞", ""),
+    ("phi0_of_R", "alpha", "α", ""),
+    ("phi0_of_R", "beta", "β (m)", ""),
+    ("w_eq3", "C", "Eq. 3 C (with the φ(0)(R) fit)", ""),
+    ("w_eq3_measured_phi0", "C", "Eq. 3 C (with the measured φ(0))", ""),
+    ("beverloo", "C", "Beverloo C (φ_b = 0.64)", ""),
+    ("beverloo", "k", "Beverloo k", ""),
+]
+
+
+def fits(doc: dict) -> list[str]:
+    out = [
+        "| fit | value ± quoted error | unscaled error | χ²/dof (dof) | error scale √(χ²/dof) | p | paper |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for key, par, label, paper in FIT_ROWS:
+        f = doc["fits"].get(key)
+        if f is None:
+            out.append(f"| {label} | skipped | | | | | {paper} |")
+            continue
+        v, e, eu = f["params"][par], f["errors"][par], f["errors_unscaled"][par]
+        p = f["p_value"]
+        ptxt = "n/a" if p is None else (f"{p:.1e}" if p < 0.01 else f"{p:.2f}")
+        if f.get("model_rejected"):
+            ptxt += " (model rejected)"
+        chi = "n/a" if f["chi2_dof"] is None else f"{f['chi2_dof']:.2f} ({f['dof']})"
+        out.append(f"| {label} | {pm(v, e)} | {eu:.2g} | {chi} | {f['error_scale']:.2f} | {ptxt} | {paper} |")
+    c = doc["fits"].get("eq3_constant_from_profiles")
+    if c is not None:
+        out.append(f"| C predicted by the profiles, π√2 c/(1 + 1/ν_v + 1/ν_φ) | {pm(c['value'], c['error'])} | | | | | 2.49 (paper's shapes, c = 1: {doc['paper']['eq3_constant']:.3f}) |")
+    return out
+
+
+def ensemble(root: Path) -> list[str]:
+    e = pl.read_parquet(root / "report" / "ensemble.parquet").sort("R")
+    out = [
+        "| R / r_p | W, mean of seeds (kg/s) | one run's SE from the spread (kg/s) | mean blocking SE (kg/s) | ratio |",
+        "|---|---|---|---|---|",
+    ]
+    for r in e.iter_rows(named=True):
+        out.append(
+            f"| {r['R'] * 64:.0f} | {pm(r['W_mean'], r['W_mean_se'])} | {r['W_seed_sd']:.3g} | {r['W_blocking_se']:.3g} | "
+            f"{r['seed_sd_over_blocking_se']:.2f} |"
+        )
+    return out
+
+
+TERMS = ("position", "weighting", "correlation", "residual")
+
+
+def decomposition(runs: pl.DataFrame) -> list[str]:
+    out = [
+        "| R / r_p | W counted (kg/s) | W_paper, the paper's prism z ∈ [0, 2r_p] | W_centred | position | weighting | correlation | residual | sum of terms | W_paper − W counted |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for (R,), g in runs.sort("R").group_by(["R"], maintain_order=True):
+        n = g.height
+
+        def ms(c: str) -> tuple[float, float]:
+            x = g[c].to_numpy().astype(float)
+            return float(x.mean()), float(x.std(ddof=1) / math.sqrt(n))
+
+        wc, wp, wcen = ms("dec_w_counted"), ms("dec_w_paper"), ms("dec_w_centred")
+        terms = [ms(f"dec_{t}") for t in TERMS]
+        total = float(np.mean(sum(g[f"dec_{t}"].to_numpy() for t in TERMS)))
+        diff = float(np.mean(g["dec_w_paper"].to_numpy() - g["dec_w_counted"].to_numpy()))
+        rel = f" (+{(wp[0] / wc[0] - 1) * 100:.0f} %)"
+        out.append(
+            f"| {float(g['R_over_d'][0]) * 2:.0f} | {pm(*wc)} | {pm(*wp)}{rel} | {pm(*wcen)} | "
+            + " | ".join(f"{v:+.2f} ± {se:.2f}" for v, se in terms)
+            + f" | {total:+.2f} | {diff:+.2f} |"
+        )
+    return out
+
+
+def main(root_arg: str) -> None:
+    root = Path(root_arg)
+    runs = pl.read_parquet(root / "runs.parquet").filter(pl.col("status") == "finished")
+    doc = json.loads((root / "report" / "fits.json").read_text())
+    for title, lines in (
+        ("Per run", per_run(root, runs)),
+        ("Per radius (means over seeds, SE of the mean from their spread)", per_radius(runs)),
+        ("Fits", fits(doc)),
+        ("W's SE against the spread across seeds", ensemble(root)),
+        ("Flux decomposition (means over seeds ± SE of the mean)", decomposition(runs)),
+    ):
+        print(f"### {title}\n")
+        print("\n".join(lines))
+        print()
+
+
+if __name__ == "__main__":
+    main(sys.argv[1] if len(sys.argv) > 1 else "results/reduced_sweep_seeds")
