@@ -2,6 +2,7 @@
 README quotes from them can be remade from the files:
 
     python3 scripts/readme_tables.py results/reduced_sweep_seeds
+    python3 scripts/readme_tables.py results/converge_R06
 
 Reads ``runs.parquet``, ``report/fits.json``, ``report/ensemble.parquet`` and each run's
 ``runs/<R>_seed<k>/run.json``. Means over seeds are plain means, with the SE of the mean
@@ -29,6 +30,12 @@ def pm(v: float, se: float, digits: int = 2) -> str:
     return f"{v:.{dec}f} ± {se:.{dec}f}"
 
 
+def mean_se(g: pl.DataFrame, column: str) -> tuple[float, float]:
+    """The mean of a column over a group of runs and its SE from their spread, s/√n."""
+    x = g[column].to_numpy().astype(float)
+    return float(x.mean()), float(x.std(ddof=1) / math.sqrt(x.size))
+
+
 def run_json(root: Path, scene: str, seed: int) -> dict:
     return json.loads((root / "runs" / f"{scene.removeprefix('reduced_')}_seed{seed}" / "run.json").read_text())
 
@@ -45,7 +52,8 @@ def transient_words(doc: dict) -> str:
 
 def per_run(root: Path, runs: pl.DataFrame) -> list[str]:
     out = [
-        "| R / r_p | seed | W (kg/s) | v(0) measured (m/s) | v(0)/√(2gR) | pooled mean / √(2gR) | transient | sampled (s) | steadiness flags |",
+        "| R / r_p | seed | W (kg/s) | v(0) measured (m/s) | v(0)/√(2gR) | pooled mean / √(2gR) | transient | sampled (s) "
+        "| steadiness flags |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
     for r in runs.sort(["R", "seed"]).iter_rows(named=True):
@@ -63,17 +71,13 @@ def per_run(root: Path, runs: pl.DataFrame) -> list[str]:
 
 def per_radius(runs: pl.DataFrame) -> list[str]:
     out = [
-        "| R / r_p | W, mean of seeds (kg/s) | W from profiles (kg/s) | v(0) measured (m/s) | √(2gR) (m/s) | v(0)/√(2gR) | φ(0), innermost bin | runs flagged |",
+        "| R / r_p | W, mean of seeds (kg/s) | W from profiles (kg/s) | v(0) measured (m/s) | √(2gR) (m/s) | v(0)/√(2gR) "
+        "| φ(0), innermost bin | runs flagged |",
         "|---|---|---|---|---|---|---|---|",
     ]
-    for (R,), g in runs.sort("R").group_by(["R"], maintain_order=True):
+    for _, g in runs.sort("R").group_by(["R"], maintain_order=True):
         n = g.height
-
-        def mean_se(c: str) -> tuple[float, float]:
-            x = g[c].to_numpy().astype(float)
-            return float(x.mean()), float(x.std(ddof=1) / math.sqrt(n))
-
-        w, wp, v, phi = mean_se("W"), mean_se("W_prof"), mean_se("v0"), mean_se("phi0")
+        w, wp, v, phi = (mean_se(g, c) for c in ("W", "W_prof", "v0", "phi0"))
         s2 = float(g["sqrt_2gR"][0])
         flagged = int(g["flagged"].sum())
         out.append(
@@ -116,7 +120,10 @@ def fits(doc: dict) -> list[str]:
         out.append(f"| {label} | {pm(v, e)} | {eu:.2g} | {chi} | {f['error_scale']:.2f} | {ptxt} | {paper} |")
     c = doc["fits"].get("eq3_constant_from_profiles")
     if c is not None:
-        out.append(f"| C predicted by the profiles, π√2 c/(1 + 1/ν_v + 1/ν_φ) | {pm(c['value'], c['error'])} | | | | | 2.49 (paper's shapes, c = 1: {doc['paper']['eq3_constant']:.3f}) |")
+        out.append(
+            f"| C predicted by the profiles, π√2 c/(1 + 1/ν_v + 1/ν_φ) | {pm(c['value'], c['error'])} | | | | "
+            f"| {doc['paper']['eq3_constant']:.3f} (the paper's shapes, c = 1) |"
+        )
     return out
 
 
@@ -139,18 +146,13 @@ TERMS = ("position", "weighting", "correlation", "residual")
 
 def decomposition(runs: pl.DataFrame) -> list[str]:
     out = [
-        "| R / r_p | W counted (kg/s) | W_paper, the paper's prism z ∈ [0, 2r_p] | W_centred | position | weighting | correlation | residual | sum of terms | W_paper − W counted |",
+        "| R / r_p | W counted (kg/s) | W_paper, the paper's prism z ∈ [0, 2r_p] | W_centred | position | weighting | correlation "
+        "| residual | sum of terms | W_paper − W counted |",
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for (R,), g in runs.sort("R").group_by(["R"], maintain_order=True):
-        n = g.height
-
-        def ms(c: str) -> tuple[float, float]:
-            x = g[c].to_numpy().astype(float)
-            return float(x.mean()), float(x.std(ddof=1) / math.sqrt(n))
-
-        wc, wp, wcen = ms("dec_w_counted"), ms("dec_w_paper"), ms("dec_w_centred")
-        terms = [ms(f"dec_{t}") for t in TERMS]
+    for _, g in runs.sort("R").group_by(["R"], maintain_order=True):
+        wc, wp, wcen = (mean_se(g, c) for c in ("dec_w_counted", "dec_w_paper", "dec_w_centred"))
+        terms = [mean_se(g, f"dec_{t}") for t in TERMS]
         total = float(np.mean(sum(g[f"dec_{t}"].to_numpy() for t in TERMS)))
         diff = float(np.mean(g["dec_w_paper"].to_numpy() - g["dec_w_counted"].to_numpy()))
         rel = f" (+{(wp[0] / wc[0] - 1) * 100:.0f} %)"
@@ -162,8 +164,36 @@ def decomposition(runs: pl.DataFrame) -> list[str]:
     return out
 
 
+def converge(root: Path) -> list[str]:
+    """The README's table of a convergence study (``results/converge_R06``): one row per variant
+    from ``convergence.parquet``, with the steadiness flags of its run (``runs/<variant>/run.json``;
+    the window variants are the reference's tables cut short)."""
+    c = pl.read_parquet(root / "convergence.parquet")
+    out = [
+        "| knob | level | wall (s) | W (kg/s) | error of W | statistical | systematic | largest overlap / r_p | steadiness flags |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in c.iter_rows(named=True):
+        if not r["status"].startswith("finished"):
+            out.append(f"| {r['knob']} | {r['level']:g} | {r['status'].split(':')[0]} | | | | | | |")
+            continue
+        run = root / "runs" / r["name"] / "run.json"
+        flags = ", ".join(json.loads(run.read_text())["steadiness"]["flags"]) or "none" if run.is_file() else "(the reference's)"
+        wall = f"{r['wall_time_s']:.0f}" + (" (prorated)" if r["wall_prorated"] else "")
+        ovl = "" if r["wall_prorated"] and r["knob"] == "window" else f"{r['max_overlap_ratio']:.3f}"
+        pct = lambda x: f"{100 * x:.1f} %"  # noqa: E731
+        out.append(
+            f"| {r['knob']} | {r['level']:g} | {wall} | {pm(r['w'], r['w_se'])} | {pct(r['w_err'])} | {pct(r['w_err_stat'])} | "
+            f"{pct(r['w_err_sys'])} | {ovl} | {flags} |"
+        )
+    return out
+
+
 def main(root_arg: str) -> None:
     root = Path(root_arg)
+    if (root / "convergence.parquet").is_file():
+        print("\n".join(converge(root)))
+        return
     runs = pl.read_parquet(root / "runs.parquet").filter(pl.col("status") == "finished")
     doc = json.loads((root / "report" / "fits.json").read_text())
     for title, lines in (

@@ -139,6 +139,12 @@ case "$name" in
     for f in verdict.txt verdict.json convergence.parquet work_precision.png contact.parquet contact_order.png; do
       cp "$runs/$f" "$dest/"
     done
+    # Each variant's run.json (its results and steadiness flags), for the README's table.
+    rm -rf "$dest/runs"
+    for d in "$runs"/runs/*/; do
+      mkdir -p "$dest/runs/$(basename "$d")"
+      cp "$d/run.json" "$dest/runs/$(basename "$d")/"
+    done
     {
       header "The convergence study on the reduced silo" "$cmd"
       echo "* \`verdict.txt\` / \`verdict.json\`: the study's table, the cheapest acceptable level of"
@@ -153,7 +159,9 @@ case "$name" in
       echo "The study runs every variant with fixed windows (the scene's transient bound, 1.5 s, and"
       echo "its 2 s of sampling), so that all variants sample the same stretch of the discharge; its"
       echo "reference W therefore differs from the main job's, whose transient is ended by the"
-      echo "steadiness test. The per-variant run directories are not kept."
+      echo "steadiness test. Of the per-variant run directories only each \`run.json\` is kept"
+      echo "(\`runs/<variant>/\`: its results and steadiness flags); the window variants are the"
+      echo "reference's tables cut short, with no run of their own."
     } > "$dest/README.md"
     ;;
   *)
