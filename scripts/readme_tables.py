@@ -76,13 +76,12 @@ def per_radius(runs: pl.DataFrame) -> list[str]:
         "|---|---|---|---|---|---|---|---|",
     ]
     for _, g in runs.sort("R").group_by(["R"], maintain_order=True):
-        n = g.height
         w, wp, v, phi = (mean_se(g, c) for c in ("W", "W_prof", "v0", "phi0"))
         s2 = float(g["sqrt_2gR"][0])
-        flagged = int(g["flagged"].sum())
+        flagged = flagged_runs(g)
         out.append(
             f"| {float(g['R_over_d'][0]) * 2:.0f} | {pm(*w)} | {pm(*wp)} | {pm(*v)} | {s2:.3f} | {pm(v[0] / s2, v[1] / s2)} | "
-            f"{pm(*phi)} | {flagged} of {n} |"
+            f"{pm(*phi)} | {flagged} |"
         )
     return out
 
@@ -127,16 +126,23 @@ def fits(doc: dict) -> list[str]:
     return out
 
 
-def ensemble(root: Path) -> list[str]:
+def flagged_runs(g: pl.DataFrame) -> str:
+    """The runs of a group that carry steadiness flags, as "seeds 3, 4 of 4" (or "none of 4")."""
+    seeds = [str(r["seed"]) for r in g.sort("seed").iter_rows(named=True) if r["flagged"]]
+    return f"{'seed' if len(seeds) == 1 else 'seeds'} {', '.join(seeds)} of {g.height}" if seeds else f"none of {g.height}"
+
+
+def ensemble(root: Path, runs: pl.DataFrame) -> list[str]:
     e = pl.read_parquet(root / "report" / "ensemble.parquet").sort("R")
     out = [
-        "| R / r_p | W, mean of seeds (kg/s) | one run's SE from the spread (kg/s) | mean blocking SE (kg/s) | ratio |",
-        "|---|---|---|---|---|",
+        "| R / r_p | W, mean of seeds (kg/s) | one run's SE from the spread (kg/s) | mean blocking SE (kg/s) | ratio | runs with flags |",
+        "|---|---|---|---|---|---|",
     ]
     for r in e.iter_rows(named=True):
+        g = runs.filter(pl.col("scene") == r["scene"])
         out.append(
             f"| {r['R'] * 64:.0f} | {pm(r['W_mean'], r['W_mean_se'])} | {r['W_seed_sd']:.3g} | {r['W_blocking_se']:.3g} | "
-            f"{r['seed_sd_over_blocking_se']:.2f} |"
+            f"{r['seed_sd_over_blocking_se']:.2f} | {flagged_runs(g)} |"
         )
     return out
 
@@ -147,8 +153,8 @@ TERMS = ("position", "weighting", "correlation", "residual")
 def decomposition(runs: pl.DataFrame) -> list[str]:
     out = [
         "| R / r_p | W counted (kg/s) | W_paper, the paper's prism z ∈ [0, 2r_p] | W_centred | position | weighting | correlation "
-        "| residual | sum of terms | W_paper − W counted |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| residual | sum of terms | W_paper − W counted | runs with flags |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for _, g in runs.sort("R").group_by(["R"], maintain_order=True):
         wc, wp, wcen = (mean_se(g, c) for c in ("dec_w_counted", "dec_w_paper", "dec_w_centred"))
@@ -159,7 +165,7 @@ def decomposition(runs: pl.DataFrame) -> list[str]:
         out.append(
             f"| {float(g['R_over_d'][0]) * 2:.0f} | {pm(*wc)} | {pm(*wp)}{rel} | {pm(*wcen)} | "
             + " | ".join(f"{v:+.2f} ± {se:.2f}" for v, se in terms)
-            + f" | {total:+.2f} | {diff:+.2f} |"
+            + f" | {total:+.2f} | {diff:+.2f} | {flagged_runs(g)} |"
         )
     return out
 
@@ -200,7 +206,7 @@ def main(root_arg: str) -> None:
         ("Per run", per_run(root, runs)),
         ("Per radius (means over seeds, SE of the mean from their spread)", per_radius(runs)),
         ("Fits", fits(doc)),
-        ("W's SE against the spread across seeds", ensemble(root)),
+        ("W's SE against the spread across seeds", ensemble(root, runs)),
         ("Flux decomposition (means over seeds ± SE of the mean)", decomposition(runs)),
     ):
         print(f"### {title}\n")
