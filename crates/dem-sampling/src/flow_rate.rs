@@ -455,6 +455,36 @@ fn window_stats(series: &[FlowInterval], start_index: usize, mser: f64) -> Stead
     }
 }
 
+/// A flow series with at least `min` intervals (`reference` says why) and finite W and times.
+fn check_series(series: &[FlowInterval], min: usize, reference: &'static str) -> Result<()> {
+    if series.len() < min {
+        return Err(SamplingError::LengthMismatch {
+            field: "series",
+            len: series.len(),
+            expected: min,
+            reference,
+        });
+    }
+    for (i, s) in series.iter().enumerate() {
+        for (field, v) in [
+            ("series.w", s.w),
+            ("series.t_start", s.t_start),
+            ("series.t_end", s.t_end),
+        ] {
+            if !v.is_finite() {
+                return Err(SamplingError::ElementOutOfRange {
+                    field,
+                    index: i,
+                    component: None,
+                    value: v,
+                    allowed: "finite".into(),
+                });
+            }
+        }
+    }
+    Ok(())
+}
+
 /// Detects the end of the start-up transient in a flow `series` (from [`flow_series`]) and
 /// checks that what follows is steady.
 ///
@@ -486,31 +516,11 @@ pub fn steady_state(series: &[FlowInterval], criteria: &SteadyCriteria) -> Resul
             allowed: ">= 4".into(),
         });
     }
-    if series.len() < criteria.min_intervals {
-        return Err(SamplingError::LengthMismatch {
-            field: "series",
-            len: series.len(),
-            expected: criteria.min_intervals,
-            reference: "criteria.min_intervals (at least that many intervals)",
-        });
-    }
-    for (i, s) in series.iter().enumerate() {
-        for (field, v) in [
-            ("series.w", s.w),
-            ("series.t_start", s.t_start),
-            ("series.t_end", s.t_end),
-        ] {
-            if !v.is_finite() {
-                return Err(SamplingError::ElementOutOfRange {
-                    field,
-                    index: i,
-                    component: None,
-                    value: v,
-                    allowed: "finite".into(),
-                });
-            }
-        }
-    }
+    check_series(
+        series,
+        criteria.min_intervals,
+        "criteria.min_intervals (at least that many intervals)",
+    )?;
     let n = series.len();
     // MSER(d) for all d by a backward Welford pass (stable), shifted by the last value.
     let shift = series[n - 1].w;
@@ -557,37 +567,19 @@ pub struct WindowSteadiness {
 }
 
 /// The slope and halves tests of [`steady_state`] at `z` standard errors on every interval of
-/// `series` (no truncation point): each raises a false alarm with probability 2(1 − Φ(z)) on a
-/// stationary series of independent intervals (4.55 % at z = 2). An exactly constant series
+/// `series` (no truncation point): on a stationary series of m independent intervals each raises
+/// a false alarm with probability 2(1 − Φ(z)) in the normal limit (4.55 % at z = 2); with the SEs
+/// estimated from the series, the slope's statistic is Student's t with m − 2 degrees of freedom
+/// (6.1 % at z = 2, m = 20; unit test below). An exactly constant series
 /// passes (both statistics 0). Errors with fewer than 4 intervals, a z that is not finite and
 /// > 0, or a W or time that is not finite.
 pub fn window_steadiness(series: &[FlowInterval], z: f64) -> Result<WindowSteadiness> {
     check_positive("z", z, "standard errors")?;
-    if series.len() < 4 {
-        return Err(SamplingError::LengthMismatch {
-            field: "series",
-            len: series.len(),
-            expected: 4,
-            reference: "the fewest intervals the slope and halves tests take",
-        });
-    }
-    for (i, s) in series.iter().enumerate() {
-        for (field, v) in [
-            ("series.w", s.w),
-            ("series.t_start", s.t_start),
-            ("series.t_end", s.t_end),
-        ] {
-            if !v.is_finite() {
-                return Err(SamplingError::ElementOutOfRange {
-                    field,
-                    index: i,
-                    component: None,
-                    value: v,
-                    allowed: "finite".into(),
-                });
-            }
-        }
-    }
+    check_series(
+        series,
+        4,
+        "the fewest intervals the slope and halves tests take",
+    )?;
     let mut st = window_stats(series, 0, f64::NAN);
     let ratio = |num: f64, den: f64| {
         if num == 0.0 {
