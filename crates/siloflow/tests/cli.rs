@@ -29,6 +29,35 @@ fn check_prints_derived_quantities() {
     assert!(out.contains("77.0 steps per contact"), "{out}");
 }
 
+/// Every scene the repository ships is valid, and the two scenes of the paper-stiffness
+/// time-step measurement differ in `run.dt` alone (and in the description that says so).
+#[test]
+fn every_shipped_scene_checks() {
+    let dir = format!("{}/../../scenes", env!("CARGO_MANIFEST_DIR"));
+    let mut n = 0;
+    for e in std::fs::read_dir(&dir).unwrap() {
+        let p = e.unwrap().path();
+        if p.extension().is_some_and(|x| x == "toml") {
+            let (code, out, err) = siloflow(&["check", p.to_str().unwrap()]);
+            assert_eq!(code, 0, "{}: {out}{err}", p.display());
+            n += 1;
+        }
+    }
+    assert!(n >= 10, "{n} scenes in {dir}");
+    let body = |name: &str| -> Vec<String> {
+        let t = std::fs::read_to_string(scene(name)).unwrap();
+        let rest = &t[t.find("\n\"\"\"\n").unwrap() + 5..];
+        rest.lines().map(String::from).collect()
+    };
+    let (fine, coarse) = (body("stiff_R06_dt1e-6.toml"), body("stiff_R06_tc20.toml"));
+    assert_eq!(fine.len(), coarse.len());
+    let differ: Vec<_> = fine.iter().zip(&coarse).filter(|(a, b)| a != b).collect();
+    assert_eq!(
+        differ,
+        [(&"dt = 1e-6".to_string(), &"dt = 3.85e-6".to_string())]
+    );
+}
+
 #[test]
 fn invalid_scene_exits_2_with_a_one_line_reason() {
     let dir = std::env::temp_dir().join(format!("siloflow-cli-{}", std::process::id()));

@@ -1368,6 +1368,7 @@ impl<'a> Driver<'a> {
     fn fill_summary(&self, complete: bool) -> serde_json::Value {
         let v = serde_json::json!({
             "siloflow_version": env!("CARGO_PKG_VERSION"),
+            "build": crate::provenance::build_json(),
             "complete": complete,
             "status": self.st.status.clone().unwrap_or_else(|| if complete { "settled".into() } else { "stopped early (--until); continue with siloflow fill --resume".into() }),
             "seed": self.scene.run.seed,

@@ -289,6 +289,7 @@ pub fn finish(scene: &Scene, f: &Finished<'_>, out: &Path) -> Result<serde_json:
     }
     let summary = json!({
         "siloflow_version": env!("CARGO_PKG_VERSION"),
+        "build": crate::provenance::build_json(),
         "complete": complete,
         "status": st.status.clone().unwrap_or_else(|| if complete { "finished".into() } else { "stopped early (--until); continue with --resume".into() }),
         "scene": serde_json::to_value(scene).map_err(|e| RunError::Failed(e.to_string()))?,
