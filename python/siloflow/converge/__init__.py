@@ -37,6 +37,8 @@ The package's modules, one concern each (every public name is importable from he
 * :mod:`~siloflow.converge.plots`: the work–precision and contact-order figures;
 * :mod:`~siloflow.converge.expansion`: the error expansion of a single contact;
 * :mod:`~siloflow.converge.contact`: the single-contact study;
+* :mod:`~siloflow.converge.paired`: paired runs (one fill per seed, reference and cheaper setting),
+  their differences with ensemble SEs and 95 % bounds (``python -m siloflow.converge.paired``);
 * :mod:`~siloflow.converge.driver`: :func:`converge`, which runs the study and writes its files;
 * :mod:`~siloflow.converge.cli`: the ``siloflow converge`` command line.
 

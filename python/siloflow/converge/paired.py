@@ -1,0 +1,222 @@
+"""Paired runs: what a cheaper setting changes, measured seed by seed against the reference.
+
+The ladder of :mod:`~siloflow.converge.driver` runs one seed per level and splits each error into
+what the two runs' own standard errors explain and the rest. Where a setting must be decided on
+a small effect (the time step at the paper's stiffness), one seed is not enough: a *paired*
+study opens the same settled state (one fill per seed) once with the reference setting and once
+with the cheaper one, over the same fixed windows, for n seeds. For each quantity q and seed i
+the difference is d_i = q_test,i − q_ref,i, and:
+
+* d̄ = Σ d_i / n, its ensemble SE s_d/√n with s_d the sample SD of the d_i (n − 1 degrees of
+  freedom): the error of d̄ measured from the scatter itself, whatever the runs' correlations;
+* ``quoted_se`` = √(Σ (se_test,i² + se_ref,i²))/n, what the runs' quoted SEs would give for
+  independent runs (an ensemble SE well below it says the pair's runs are correlated, which
+  makes the paired difference more sensitive than two independent ensembles);
+* ``z`` = d̄ / SE; the difference is significant when |z| > 2 (the rule of the study);
+* ``bound_95`` = |d̄| + t(0.975, n − 1) · SE, the 95 % upper bound on |E[d]| that the data set
+  (Student's t, since SE is estimated from n − 1 degrees of freedom: 3.18 at n = 4);
+* the same relative to the reference's ensemble mean (``*_rel``).
+
+A run's quantities (:func:`run_quantities`): W (the counted flow rate of run.json, blocking SE),
+v(0) (the measured estimator of docs/physics.md §8), and from the run's own profile fits
+(:func:`~siloflow.analysis.collapse_velocity`, :func:`~siloflow.analysis.collapse_packing`
+with one profile each) ν_v, φ(0) and ν_φ; then its wall time and particle-steps per second.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+import polars as pl
+from scipy import stats
+
+__all__ = ["PAIRED_QUANTITIES", "pair_runs", "paired_costs", "paired_differences", "run_quantities", "sweep_runs"]
+
+#: The quantities of a paired study, in the order of its table.
+PAIRED_QUANTITIES = ("W", "v0", "nu_v", "phi0", "nu_phi")
+
+#: |z| above this is a significant difference.
+SIGNIFICANT_Z = 2.0
+
+
+def run_quantities(run: Any, *, v_min_count: int = 10) -> dict[str, float]:
+    """W, v(0), ν_v, φ(0), ν_φ of one finished run (with ``*_se``), its wall time (s) and its
+    particle-steps per second. ν_v, φ(0) and ν_φ come from the run's own profile fits (every
+    bin, not the central bin alone); a fit that cannot be made gives NaN."""
+    from siloflow.analysis import Profile, collapse_packing, collapse_velocity, sweep_row
+
+    row = sweep_row(run)
+    out: dict[str, float] = {
+        "W": float(row["W"]),
+        "W_se": float(row["W_se"]),
+        "v0": float(row["v0"]),
+        "v0_se": float(row["v0_se"]),
+    }
+    for name in ("nu_v", "phi0", "nu_phi"):
+        out[name] = out[name + "_se"] = math.nan
+    try:
+        vc = collapse_velocity([Profile(run.R, run.velocity_profile())], r_p=run.r_p, min_count=v_min_count)
+        t = vc.tables["per_R"]
+        out["nu_v"], out["nu_v_se"] = float(t["nu_v_R"][0]), float(t["nu_v_R_se"][0])
+    except ValueError:
+        pass
+    try:
+        pc = collapse_packing([Profile(run.R, run.packing_profile())])
+        t = pc.tables["per_R"]
+        out["phi0"], out["phi0_se"] = float(t["phi0"][0]), float(t["phi0_se"][0])
+        out["nu_phi"], out["nu_phi_se"] = float(t["nu_phi_R"][0]), float(t["nu_phi_R_se"][0])
+    except ValueError:
+        pass
+    s = run.summary
+    out["wall_time_s"] = float(s.get("wall_time_s") or math.nan)
+    out["particle_steps"] = float(s.get("particle_steps") or math.nan)
+    out["particle_steps_per_s"] = float(s.get("particle_steps_per_s") or math.nan)
+    out["discharge_wall_s"] = _discharge_wall(s)
+    return out
+
+
+def _discharge_wall(summary: Mapping[str, Any]) -> float:
+    """The discharge's wall time (transient + sampling) of run.json's phases, NaN when absent."""
+    w = (summary.get("phases") or {}).get("wall_time_s") or {}
+    a, b = w.get("transient"), w.get("sampling")
+    if not (isinstance(a, (int, float)) and isinstance(b, (int, float))):
+        return math.nan
+    return float(a) + float(b)
+
+
+def pair_runs(ref: Mapping[int, Any], test: Mapping[int, Any]) -> pl.DataFrame:
+    """One row per seed present in both ``ref`` and ``test`` (seed → finished run): the seed and
+    every quantity of :func:`run_quantities` of each, as ``ref_<name>`` and ``test_<name>``."""
+    rows = []
+    for seed in sorted(set(ref) & set(test)):
+        a, b = run_quantities(ref[seed]), run_quantities(test[seed])
+        rows.append({"seed": int(seed), **{f"ref_{k}": v for k, v in a.items()}, **{f"test_{k}": v for k, v in b.items()}})
+    if not rows:
+        raise ValueError("paired study: no seed has both a reference and a test run")
+    return pl.DataFrame(rows)
+
+
+def paired_differences(pairs: pl.DataFrame, quantities: Sequence[str] = PAIRED_QUANTITIES) -> pl.DataFrame:
+    """The paired differences (module docstring) of a table with ``ref_<q>``, ``ref_<q>_se``,
+    ``test_<q>``, ``test_<q>_se`` per quantity q, one row per seed. One row per quantity:
+    quantity, n, ref_mean, test_mean, diff, diff_se (ensemble), quoted_se, z, significant,
+    t_975, bound_95, diff_rel, diff_se_rel, bound_95_rel. Seeds where either value is not finite
+    are left out of that quantity; with fewer than 2 the SEs and bounds are NaN."""
+    out = []
+    for q in quantities:
+        a = pairs[f"ref_{q}"].to_numpy().astype(float)
+        b = pairs[f"test_{q}"].to_numpy().astype(float)
+        sa = pairs[f"ref_{q}_se"].to_numpy().astype(float)
+        sb = pairs[f"test_{q}_se"].to_numpy().astype(float)
+        ok = np.isfinite(a) & np.isfinite(b)
+        a, b, sa, sb = a[ok], b[ok], sa[ok], sb[ok]
+        n = int(a.size)
+        d = b - a
+        mean = float(d.mean()) if n else math.nan
+        ref_mean = float(a.mean()) if n else math.nan
+        if n >= 2:
+            se = float(d.std(ddof=1) / math.sqrt(n))
+            t975 = float(stats.t.ppf(0.975, n - 1))
+            quoted = float(math.sqrt(np.sum(sa**2 + sb**2)) / n)
+        else:
+            se = t975 = quoted = math.nan
+        z = mean / se if se > 0 else math.nan
+        bound = abs(mean) + t975 * se
+        rel = 1.0 / abs(ref_mean) if ref_mean else math.nan
+        out.append(
+            {
+                "quantity": q,
+                "n": n,
+                "ref_mean": ref_mean,
+                "test_mean": float(b.mean()) if n else math.nan,
+                "diff": mean,
+                "diff_se": se,
+                "quoted_se": quoted,
+                "z": z,
+                "significant": bool(abs(z) > SIGNIFICANT_Z) if math.isfinite(z) else None,
+                "t_975": t975,
+                "bound_95": bound,
+                "diff_rel": mean * rel,
+                "diff_se_rel": se * rel,
+                "bound_95_rel": bound * rel,
+            }
+        )
+    return pl.DataFrame(out, schema_overrides={"significant": pl.Boolean})
+
+
+def paired_costs(pairs: pl.DataFrame) -> pl.DataFrame:
+    """The cost of each setting over the seeds of ``pairs``: one row each for ``ref`` and
+    ``test`` with the mean wall time of the whole run and of the discharge alone (s), the mean
+    particle-steps and particle-steps per second, and the discharge's wall-time ratio to the
+    reference's."""
+    rows = []
+    for side in ("ref", "test"):
+        rows.append(
+            {
+                "setting": side,
+                "n": pairs.height,
+                "wall_time_s": float(pairs[f"{side}_wall_time_s"].mean()),  # type: ignore[arg-type]
+                "discharge_wall_s": float(pairs[f"{side}_discharge_wall_s"].mean()),  # type: ignore[arg-type]
+                "particle_steps": float(pairs[f"{side}_particle_steps"].mean()),  # type: ignore[arg-type]
+                "particle_steps_per_s": float(pairs[f"{side}_particle_steps_per_s"].mean()),  # type: ignore[arg-type]
+            }
+        )
+    df = pl.DataFrame(rows)
+    return df.with_columns((pl.col("discharge_wall_s") / df["discharge_wall_s"][0]).alias("discharge_wall_ratio"))
+
+
+def sweep_runs(root: Any, scene: str) -> dict[int, Any]:
+    """The finished runs of ``scene`` (its file stem) in the sweep root ``root``, by seed."""
+    from pathlib import Path
+
+    from siloflow.analysis import load_run
+
+    base = Path(root) / "runs" / f"scene={scene}"
+    out: dict[int, Any] = {}
+    if base.is_dir():
+        for d in sorted(base.glob("seed=*")):
+            try:
+                run = load_run(d, require_complete=True)
+            except ValueError:
+                continue
+            out[int(d.name.split("=", 1)[1])] = run
+    return out
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m siloflow.converge.paired ROOT --ref SCENE --test SCENE --out DIR``: the paired
+    study of two scenes of one sweep; writes pairs.parquet, differences.parquet, costs.parquet
+    and prints the differences."""
+    import argparse
+    from pathlib import Path
+
+    p = argparse.ArgumentParser(prog="python -m siloflow.converge.paired", description=main.__doc__)
+    p.add_argument("root", help="sweep root")
+    p.add_argument("--ref", required=True, help="the reference scene (file stem)")
+    p.add_argument("--test", required=True, help="the cheaper scene (file stem)")
+    p.add_argument("--out", required=True, help="output directory")
+    a = p.parse_args(argv)
+    pairs = pair_runs(sweep_runs(a.root, a.ref), sweep_runs(a.root, a.test))
+    diff = paired_differences(pairs)
+    costs = paired_costs(pairs)
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    from siloflow.atomic import atomic_path
+
+    for name, df in (("pairs", pairs), ("differences", diff), ("costs", costs)):
+        with atomic_path(out / f"{name}.parquet") as tmp:
+            df.write_parquet(tmp)
+    with pl.Config(tbl_rows=-1, tbl_cols=-1, tbl_width_chars=200):
+        print(f"{pairs.height} seed(s): {pairs['seed'].to_list()}")
+        print(diff)
+        print(costs)
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    import sys
+
+    sys.exit(main())
