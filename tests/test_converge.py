@@ -83,7 +83,8 @@ def test_study_writes_its_files_and_table(micro_study):
     dt20 = _row(table, "dt", 20.0)
     assert json.loads(dt20["overrides"])["run.dt"] == pytest.approx(sf.Silo.from_toml(SCENES / "tiny_R04.toml").check()["t_c_pp"] / 20)
     assert dt20["dt_over_tc"] == pytest.approx(1 / 20, rel=1e-9)
-    assert dt20["wall_time_s"] < ref["wall_time_s"]
+    # (Its wall time is measured, not asserted: speed belongs in the benches.)
+    assert dt20["wall_time_s"] > 0
     # The micro container (0.1 m) scaled by 0.85 is narrower than outlet + 2 r_p: skipped, noted.
     size = _row(table, "size", 0.85)
     assert size["status"].startswith("skipped") and "outlet + 2 r_p" in size["status"]

@@ -679,6 +679,7 @@ impl PySilo {
             until,
             progress,
             interrupt: Some(flag.clone()),
+            wall_clock: siloflow::run::WallClock::System,
         };
         let scene = self.scene.clone();
         if settled.is_some() && (resume || fill_only) {

@@ -7,7 +7,7 @@
 //! 130 interrupted (a checkpoint of the moment was written).
 
 use crate::demo;
-use crate::run::{RunError, RunOptions};
+use crate::run::{RunError, RunOptions, WallClock};
 use crate::scene::Scene;
 use clap::{Parser, Subcommand};
 use std::ffi::OsString;
@@ -298,7 +298,7 @@ where
             let limit = memory_limit(memory.as_deref())?;
             let (scene, out, resume) = scene_and_out("fill", scene, out, resume, until)?;
             crate::memory::check(&scene, true, threads.unwrap_or(scene.run.threads), limit)?;
-            let opts = RunOptions { out: out.clone(), threads, until, progress: !quiet, interrupt };
+            let opts = RunOptions { out: out.clone(), threads, until, progress: !quiet, interrupt, wall_clock: WallClock::System };
             let summary = match &initial_data {
                 Some(f) => {
                     let spheres = crate::lammps::read_data(f).map_err(RunError::Input)?;
@@ -333,7 +333,7 @@ where
             let limit = memory_limit(memory.as_deref())?;
             let (scene, out, resume) = scene_and_out("run", scene, out, resume, until)?;
             crate::memory::check(&scene, false, threads.unwrap_or(scene.run.threads), limit)?;
-            let opts = RunOptions { out: out.clone(), threads, until, progress: !quiet, interrupt };
+            let opts = RunOptions { out: out.clone(), threads, until, progress: !quiet, interrupt, wall_clock: WallClock::System };
             let summary = match (&from, &initial_data) {
                 (Some(dir), _) => crate::run::run_from(&scene, &opts, dir)?,
                 (None, Some(f)) => {

@@ -60,7 +60,11 @@ fn every_shipped_scene_checks() {
 
 #[test]
 fn invalid_scene_exits_2_with_a_one_line_reason() {
-    let dir = std::env::temp_dir().join(format!("siloflow-cli-{}", std::process::id()));
+    let tmp = tempfile::Builder::new()
+        .prefix("siloflow-cli-")
+        .tempdir()
+        .unwrap();
+    let dir = tmp.path().to_path_buf();
     std::fs::create_dir_all(&dir).unwrap();
     let text = std::fs::read_to_string(scene("tiny_R04.toml")).unwrap();
     for (bad, expect) in [
@@ -133,7 +137,11 @@ fn a_scene_too_big_for_the_memory_exits_2() {
             && err.contains("more than --memory = 1.00 kB"),
         "{err}"
     );
-    let dir = std::env::temp_dir().join(format!("siloflow-cli-mem-{}", std::process::id()));
+    let tmp = tempfile::Builder::new()
+        .prefix("siloflow-cli-mem-")
+        .tempdir()
+        .unwrap();
+    let dir = tmp.path().join("out");
     for (cmd, need, threads) in [("run", &need, "2"), ("fill", &fill_need, "1")] {
         let (code, _, err) = siloflow(&[
             cmd,
@@ -180,7 +188,11 @@ fn a_scene_too_big_for_the_memory_exits_2() {
 /// counts no crossings.
 #[test]
 fn a_scene_without_an_outlet_is_reported_as_a_fill() {
-    let dir = std::env::temp_dir().join(format!("siloflow-cli-noout-{}", std::process::id()));
+    let tmp = tempfile::Builder::new()
+        .prefix("siloflow-cli-noout-")
+        .tempdir()
+        .unwrap();
+    let dir = tmp.path().to_path_buf();
     std::fs::create_dir_all(&dir).unwrap();
     let text = std::fs::read_to_string(scene("tiny_R04.toml")).unwrap();
     let no_outlet = text.replace("[outlet]\nradius = 0.0625", "[outlet]\nradius = 0.0");
@@ -226,8 +238,11 @@ fn a_scene_without_an_outlet_is_reported_as_a_fill() {
 fn ctrl_c_checkpoints_a_run_that_resumes() {
     use std::io::{BufRead, BufReader};
     use std::process::Stdio;
-    let dir = std::env::temp_dir().join(format!("siloflow-cli-sigint-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
+    let tmp = tempfile::Builder::new()
+        .prefix("siloflow-cli-sigint-")
+        .tempdir()
+        .unwrap();
+    let dir = tmp.path().to_path_buf();
     let out = dir.to_str().unwrap();
     let mut child = Command::new(env!("CARGO_BIN_EXE_siloflow"))
         .args(["run", &scene("tiny_R04.toml"), "--out", out, "--quiet"])
@@ -273,8 +288,11 @@ fn ctrl_c_checkpoints_a_run_that_resumes() {
 /// a data file that is not the scene's is refused with a one-line reason.
 #[test]
 fn lammps_data_out_and_back_in() {
-    let dir = std::env::temp_dir().join(format!("siloflow-cli-lammps-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
+    let tmp = tempfile::Builder::new()
+        .prefix("siloflow-cli-lammps-")
+        .tempdir()
+        .unwrap();
+    let dir = tmp.path().to_path_buf();
     let (a, b) = (dir.join("a"), dir.join("b"));
     let (a_s, b_s) = (a.to_str().unwrap(), b.to_str().unwrap());
     let tiny = scene("tiny_R04.toml");

@@ -8,9 +8,9 @@ use siloflow::files::read_parquet;
 use siloflow::guard::{Action, GuardSection, GuardState, Verdict};
 use siloflow::run::{run, RunOptions};
 use siloflow::scene::Scene;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
-fn tmp(name: &str) -> PathBuf {
+fn tmp(name: &str) -> common::TmpDir {
     common::tmp(&format!("x-{name}"))
 }
 
@@ -20,7 +20,7 @@ fn micro() -> Scene {
     s
 }
 
-fn go(scene: &Scene, name: &str) -> (serde_json::Value, PathBuf) {
+fn go(scene: &Scene, name: &str) -> (serde_json::Value, common::TmpDir) {
     let out = tmp(name);
     let summary = run(scene, &RunOptions::new(&out), false).unwrap();
     (summary, out)

@@ -3,11 +3,11 @@
 
 mod common;
 use siloflow::files::read_parquet;
-use siloflow::run::{fill, run, run_from, RunOptions};
+use siloflow::run::{fill, run, run_from, RunOptions, WallClock};
 use siloflow::scene::Scene;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
-fn tmp(name: &str) -> PathBuf {
+fn tmp(name: &str) -> common::TmpDir {
     common::tmp(&format!("ph-{name}"))
 }
 
@@ -130,7 +130,8 @@ fn fill_once_open_many() {
     other.run.seed = 7;
     other.discharge.duration = 0.2;
     other.validate().unwrap();
-    let c = run_from(&other, &RunOptions::new(tmp("other")), &settled).unwrap();
+    let other_out = tmp("other");
+    let c = run_from(&other, &RunOptions::new(&other_out), &settled).unwrap();
     assert_eq!(c["complete"], true, "{}", c["status"]);
     assert_eq!(c["t_open_s"], a["t_open_s"]);
     // What must match is named when it does not.
@@ -151,7 +152,8 @@ fn fill_once_open_many() {
     ] {
         let mut bad = s.clone();
         change(&mut bad);
-        let e = run_from(&bad, &RunOptions::new(tmp("bad")), &settled).unwrap_err();
+        let bad_out = tmp("bad");
+        let e = run_from(&bad, &RunOptions::new(&bad_out), &settled).unwrap_err();
         let msg = e.to_string();
         assert!(
             matches!(e, siloflow::run::RunError::Input(_))
@@ -159,9 +161,6 @@ fn fill_once_open_many() {
                 && !msg.contains('\n'),
             "{field}: {msg}"
         );
-    }
-    for d in [single, settled, opened, tmp("other"), tmp("bad")] {
-        let _ = std::fs::remove_dir_all(d);
     }
 }
 
@@ -335,16 +334,31 @@ fn the_settling_tests_hold_each_stage_until_met() {
 }
 
 /// Checkpoints by wall clock, and a checkpoint of another format refused with a clear message.
+/// The clock is a stepping one (an hour per reading), so the test does not depend on the
+/// machine's speed.
 #[test]
 fn wall_clock_checkpoints_and_old_formats() {
     let mut s = micro();
     s.output.checkpoint_interval = 0.0;
-    s.output.checkpoint_wall_interval = 1e-3;
+    s.output.checkpoint_wall_interval = 3600.0;
+    // With no simulated-time checkpoints, and none written at the end of a finished fill, a
+    // fill shorter than the wall interval (a microsecond per reading) leaves no checkpoint.
+    let none = tmp("wall-none");
+    let opts = RunOptions {
+        wall_clock: WallClock::Stepping(1e-6),
+        ..RunOptions::new(&none)
+    };
+    assert_eq!(fill(&s, &opts, false).unwrap()["complete"], true);
+    assert!(!none.join("checkpoint.bin").exists());
+    std::fs::remove_dir_all(none).unwrap();
+    // A clock that passes the interval at every reading: the wall clock alone wrote it.
     let out = tmp("wall");
-    let f = fill(&s, &RunOptions::new(&out), false).unwrap();
+    let opts = RunOptions {
+        wall_clock: WallClock::Stepping(3600.0),
+        ..RunOptions::new(&out)
+    };
+    let f = fill(&s, &opts, false).unwrap();
     assert_eq!(f["complete"], true);
-    // Only the wall clock wrote it (no simulated-time checkpoints, and a finished fill writes
-    // none at its end).
     assert!(out.join("checkpoint.bin").exists());
     // The old layout: a u64 length, the driver's JSON, the engine state.
     let mut old = 2u64.to_le_bytes().to_vec();

@@ -15,7 +15,11 @@ fn reduced_silo_discharges_with_the_paper_scaling() {
         "/../../scenes/reduced_R06.toml"
     )))
     .unwrap();
-    let out = std::env::temp_dir().join(format!("siloflow-reduced-{}", std::process::id()));
+    let tmp = tempfile::Builder::new()
+        .prefix("siloflow-reduced-")
+        .tempdir()
+        .unwrap();
+    let out = tmp.path().to_path_buf();
     let s = run(
         &scene,
         &RunOptions {
@@ -23,7 +27,7 @@ fn reduced_silo_discharges_with_the_paper_scaling() {
             threads: Some(2),
             until: None,
             progress: false,
-            interrupt: None,
+            ..RunOptions::new(&out)
         },
         false,
     )

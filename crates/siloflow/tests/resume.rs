@@ -5,13 +5,10 @@
 use siloflow::files::read_parquet;
 use siloflow::run::{run, RunOptions};
 use siloflow::scene::Scene;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("siloflow-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
-}
+mod common;
+use common::tmp;
 
 fn crossings(dir: &Path) -> Vec<arrow::record_batch::RecordBatch> {
     read_parquet(&dir.join("crossings.parquet")).unwrap()
@@ -30,7 +27,7 @@ fn resumed_run_reproduces_the_uninterrupted_crossings() {
         threads: Some(threads),
         until,
         progress: false,
-        interrupt: None,
+        ..RunOptions::new(out)
     };
     let full = run(&scene, &opts(&a, 2, None), false).unwrap();
     // Stop during the discharge, between checkpoints, and resume on one thread.

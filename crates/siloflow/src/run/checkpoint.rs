@@ -68,3 +68,77 @@ pub fn read<T: DeserializeOwned>(path: &Path, what: &str) -> Result<(T, EngineSt
     }
     Ok((doc.driver, doc.engine))
 }
+
+/// The wall clock behind `output.checkpoint_wall_interval`: the system's, or a stepping clock
+/// that advances a fixed number of seconds at every reading (tests: checkpoints by wall time
+/// without depending on how fast the machine is).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum WallClock {
+    /// The monotonic system clock.
+    #[default]
+    System,
+    /// Each reading is this many seconds (finite, > 0) after the previous one.
+    Stepping(f64),
+}
+
+/// Wall time since the last checkpoint, on a [`WallClock`].
+#[derive(Debug, Clone)]
+pub struct CheckpointTimer {
+    clock: WallClock,
+    since: std::time::Instant,
+    readings: u64,
+}
+
+impl CheckpointTimer {
+    /// A timer started now.
+    pub fn new(clock: WallClock) -> Self {
+        CheckpointTimer {
+            clock,
+            since: std::time::Instant::now(),
+            readings: 0,
+        }
+    }
+
+    /// Whether at least `interval` seconds (> 0; 0 turns the rule off) have passed since the
+    /// last [`CheckpointTimer::reset`]. Each call is one reading of the clock.
+    pub fn due(&mut self, interval: f64) -> bool {
+        if interval <= 0.0 {
+            return false;
+        }
+        let elapsed = match self.clock {
+            WallClock::System => self.since.elapsed().as_secs_f64(),
+            WallClock::Stepping(step) => {
+                self.readings += 1;
+                self.readings as f64 * step
+            }
+        };
+        elapsed >= interval
+    }
+
+    /// Restarts the count: a checkpoint was written now.
+    pub fn reset(&mut self) {
+        self.since = std::time::Instant::now();
+        self.readings = 0;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_stepping_clock_is_due_every_interval_over_step_readings() {
+        let mut t = CheckpointTimer::new(WallClock::Stepping(2.0));
+        let due: Vec<bool> = (0..6).map(|_| t.due(5.0)).collect();
+        assert_eq!(due, [false, false, true, true, true, true]);
+        t.reset();
+        assert!(!t.due(5.0) && !t.due(5.0) && t.due(5.0));
+        assert!(!t.due(0.0), "an interval of 0 turns the rule off");
+    }
+
+    #[test]
+    fn the_system_clock_is_not_due_before_its_interval() {
+        let mut t = CheckpointTimer::new(WallClock::System);
+        assert!(!t.due(3600.0));
+    }
+}

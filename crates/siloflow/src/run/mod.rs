@@ -20,6 +20,7 @@
 //! and every `output.checkpoint_wall_interval` of wall time; `--resume` continues any phase.
 
 mod checkpoint;
+pub use checkpoint::WallClock;
 pub mod fill;
 mod observer;
 pub mod reinsert;
@@ -64,6 +65,8 @@ pub struct RunOptions {
     /// Set by another thread to stop the run at the next step; a checkpoint of that moment is
     /// written and the summary's status is "interrupted" (continue with `--resume`).
     pub interrupt: Option<Arc<AtomicBool>>,
+    /// The clock of the checkpoints by wall time (the system's, unless a test steps it).
+    pub wall_clock: checkpoint::WallClock,
 }
 
 impl RunOptions {
@@ -75,6 +78,7 @@ impl RunOptions {
             until: None,
             progress: false,
             interrupt: None,
+            wall_clock: checkpoint::WallClock::System,
         }
     }
 }
@@ -756,9 +760,9 @@ struct Driver<'a> {
     sim: Simulation,
     sampler: summary::Sampler,
     progress: Progress,
-    /// Wall clock of this segment, and of the last checkpoint.
+    /// Wall clock of this segment, and the wall time since the last checkpoint.
     t_wall: Instant,
-    last_checkpoint_wall: Instant,
+    checkpoint_timer: checkpoint::CheckpointTimer,
     /// Steps of this segment before the current simulation (a restore starts a new count).
     steps_done: u64,
     steps_at_sim: u64,
@@ -786,7 +790,7 @@ impl<'a> Driver<'a> {
             sampler: summary::Sampler::new(scene).expect("a validated scene has a valid sampler"),
             progress: Progress::new(opts.progress),
             t_wall: Instant::now(),
-            last_checkpoint_wall: Instant::now(),
+            checkpoint_timer: checkpoint::CheckpointTimer::new(opts.wall_clock),
             steps_done: 0,
             steps_at_sim,
             engine_mark,
@@ -1302,9 +1306,9 @@ impl<'a> Driver<'a> {
         }
         let by_time =
             scene.output.checkpoint_interval > 0.0 && now >= self.st.next_checkpoint - 0.5 * dt;
-        let by_wall = scene.output.checkpoint_wall_interval > 0.0
-            && self.last_checkpoint_wall.elapsed().as_secs_f64()
-                >= scene.output.checkpoint_wall_interval;
+        let by_wall = self
+            .checkpoint_timer
+            .due(scene.output.checkpoint_wall_interval);
         if by_time {
             while self.st.next_checkpoint <= now + 0.5 * dt {
                 self.st.next_checkpoint += scene.output.checkpoint_interval;
@@ -1325,7 +1329,7 @@ impl<'a> Driver<'a> {
         st.last_checkpoint = Some(self.sim.time());
         self.st.last_checkpoint = st.last_checkpoint;
         checkpoint::write(&self.opts.out.join(CHECKPOINT), &st, &self.sim.state())?;
-        self.last_checkpoint_wall = Instant::now();
+        self.checkpoint_timer.reset();
         Ok(())
     }
 

@@ -5,11 +5,38 @@
 use siloflow::scene::Scene;
 use std::path::{Path, PathBuf};
 
-/// A fresh, empty temporary directory for test `name`.
-pub fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("siloflow-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
+/// A fresh temporary directory (`tempfile`), removed when dropped. It reads as a [`Path`]
+/// (`dir.join(..)`), converts into a [`PathBuf`] (`RunOptions::new(&dir)`), and the tests that
+/// write into it may create or remove it first: the drop ignores a missing directory.
+pub struct TmpDir(tempfile::TempDir);
+
+impl std::ops::Deref for TmpDir {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        self.0.path()
+    }
+}
+
+impl AsRef<Path> for TmpDir {
+    fn as_ref(&self) -> &Path {
+        self.0.path()
+    }
+}
+
+impl From<&TmpDir> for PathBuf {
+    fn from(d: &TmpDir) -> PathBuf {
+        d.0.path().to_path_buf()
+    }
+}
+
+/// A fresh, empty temporary directory for test `name` (the name is its prefix).
+pub fn tmp(name: &str) -> TmpDir {
+    TmpDir(
+        tempfile::Builder::new()
+            .prefix(&format!("siloflow-{name}-"))
+            .tempdir()
+            .expect("a temporary directory"),
+    )
 }
 
 /// The micro silo: the tiny scene cut to 500 spheres, R_c = 6.4 r_p, R = 3.84 r_p, fixed windows
