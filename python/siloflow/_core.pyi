@@ -5,6 +5,8 @@ from typing import Any, Optional, final
 import pyarrow as pa
 
 __all__ = [
+    "BLOCKING_BASE_BLOCKS",
+    "BLOCKING_MIN_BLOCKS",
     "Material",
     "Scene",
     "Silo",
@@ -20,6 +22,10 @@ __all__ = [
 ]
 
 __version__: str
+#: W's blocking analysis: blocks at its finest level, and the fewest crossings it is run on.
+BLOCKING_BASE_BLOCKS: int
+#: W's blocking analysis: blocks at its coarsest level.
+BLOCKING_MIN_BLOCKS: int
 
 @final
 class Material:
@@ -152,8 +158,8 @@ def blocking_analysis(
     mass: float,
     t0: float,
     t1: float,
-    base_blocks: int = 64,
-    min_blocks: int = 4,
+    base_blocks: int = ...,
+    min_blocks: int = ...,
     direction: Optional[list[int]] = None,
 ) -> dict[str, Any]: ...
 def velocity_profile(r: list[float], vz: list[float], direction: list[int], edges: list[float]) -> dict[str, Any]: ...

@@ -109,16 +109,7 @@ impl BatchedVelocity {
                 })
             })
             .collect();
-        let (s, n) = sums
-            .iter()
-            .fold((0.0, 0.0), |(a, b), &(s, n)| (a + s, b + n));
-        if n <= 0.0 {
-            return f64::NAN;
-        }
-        let v = s / n;
-        let big_b = self.batches as f64;
-        let ss: f64 = sums.iter().map(|&(sb, nb)| (sb - v * nb).powi(2)).sum();
-        (big_b / (big_b - 1.0) * ss).sqrt() / n
+        crate::stats::ratio_batch_se(&sums)
     }
 
     /// The batch-means SE of v(r) per bin (m/s).
@@ -161,13 +152,7 @@ pub fn snapshot_batch_se(snapshots: &[&[f64]], batches: usize) -> Result<Vec<f64
                     (!vals.is_empty()).then(|| vals.iter().sum::<f64>() / vals.len() as f64)
                 })
                 .collect();
-            let m = means.len();
-            if m < 2 {
-                return f64::NAN;
-            }
-            let mean = means.iter().sum::<f64>() / m as f64;
-            let var = means.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (m - 1) as f64;
-            (var / m as f64).sqrt()
+            crate::stats::batch_means_se(&means)
         })
         .collect())
 }

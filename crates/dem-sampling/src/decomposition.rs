@@ -261,14 +261,8 @@ pub fn flux_decomposition(
         .map(|j| terms(j * k / batches, (j + 1) * k / batches))
         .collect();
     let term = |t: usize| -> Term {
-        let se = if batches < 2 {
-            f64::NAN
-        } else {
-            let m = per_batch.iter().map(|b| b[t]).sum::<f64>() / batches as f64;
-            let var =
-                per_batch.iter().map(|b| (b[t] - m).powi(2)).sum::<f64>() / (batches - 1) as f64;
-            (var / batches as f64).sqrt()
-        };
+        let estimates: Vec<f64> = per_batch.iter().map(|b| b[t]).collect();
+        let se = crate::stats::batch_means_se(&estimates);
         Term {
             value: whole[t],
             se,

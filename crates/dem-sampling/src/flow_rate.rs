@@ -25,6 +25,8 @@
 //! Units: SI throughout (s, kg, kg/s, m, m/s, kg/m³).
 
 use crate::error::{check_finite, check_greater, check_len, check_positive, Result, SamplingError};
+pub use crate::stats::BlockingLevel;
+use crate::stats::{blocking_levels, blocking_plateau, mean_sd, mser_truncation};
 
 /// The mass carried by each crossing, and its direction.
 #[derive(Debug, Clone, Copy)]
@@ -116,21 +118,6 @@ fn histogram(
     }
 }
 
-/// Mean and sample standard deviation (n − 1) of `x`, computed about the first value so that a
-/// constant sequence gives exactly zero spread.
-fn mean_sd(x: &[f64]) -> (f64, f64) {
-    let n = x.len();
-    let shift = x[0];
-    let m: f64 = x.iter().map(|v| v - shift).sum::<f64>() / n as f64;
-    let ss: f64 = x.iter().map(|v| (v - shift - m).powi(2)).sum();
-    let sd = if n > 1 {
-        (ss / (n - 1) as f64).sqrt()
-    } else {
-        f64::NAN
-    };
-    (m + shift, sd)
-}
-
 /// The flow rate over one window.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FlowRate {
@@ -207,19 +194,6 @@ pub fn block_average(
     })
 }
 
-/// One level of a blocking analysis.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct BlockingLevel {
-    /// Block length (s).
-    pub block_len: f64,
-    /// Number of blocks.
-    pub n_blocks: usize,
-    /// SE estimate s(W_b)/√n_b at this level (kg/s).
-    pub se: f64,
-    /// Uncertainty of that SE estimate, se/√(2(n_b − 1)) (kg/s).
-    pub se_error: f64,
-}
-
 /// Result of a blocking analysis.
 #[derive(Debug, Clone, PartialEq)]
 pub struct BlockingAnalysis {
@@ -274,42 +248,15 @@ pub fn blocking_analysis(
     histogram(times, masses, t0, t1, &mut mass, &mut count);
     let span = t1 - t0;
     let w = mass.iter().sum::<f64>() / span;
-    let mut levels = Vec::new();
-    let mut nb = base_blocks;
-    loop {
-        let tau = span / nb as f64;
-        let wb: Vec<f64> = mass[..nb].iter().map(|m| m / tau).collect();
-        let (_, sd) = mean_sd(&wb);
-        let se = sd / (nb as f64).sqrt();
-        levels.push(BlockingLevel {
-            block_len: tau,
-            n_blocks: nb,
-            se,
-            se_error: se / (2.0 * (nb - 1) as f64).sqrt(),
-        });
-        if nb == min_blocks {
-            break;
-        }
-        for k in 0..nb / 2 {
-            mass[k] = mass[2 * k] + mass[2 * k + 1];
-        }
-        nb /= 2;
-    }
-    let chosen = (0..levels.len())
-        .find(|&l| {
-            let a = levels[l];
-            levels[l + 1..]
-                .iter()
-                .all(|b| b.se <= a.se + 2.0 * a.se_error.hypot(b.se_error))
-        })
-        .unwrap_or(levels.len() - 1);
+    let levels = blocking_levels(&mut mass, span, min_blocks);
+    let (chosen, plateau) = blocking_plateau(&levels);
     let c = levels[chosen];
     Ok(BlockingAnalysis {
         w,
         se: c.se,
         block_len: c.block_len,
         n_blocks: c.n_blocks,
-        plateau: chosen + 1 < levels.len(),
+        plateau,
         levels,
     })
 }
@@ -522,24 +469,7 @@ pub fn steady_state(series: &[FlowInterval], criteria: &SteadyCriteria) -> Resul
         "criteria.min_intervals (at least that many intervals)",
     )?;
     let n = series.len();
-    // MSER(d) for all d by a backward Welford pass (stable), shifted by the last value.
-    let shift = series[n - 1].w;
-    let (mut cnt, mut mean, mut m2) = (0usize, 0.0f64, 0.0f64);
-    let mut best = (f64::INFINITY, 0usize);
-    for d in (0..n).rev() {
-        let x = series[d].w - shift;
-        cnt += 1;
-        let delta = x - mean;
-        mean += delta / cnt as f64;
-        m2 += delta * (x - mean);
-        if d <= n - criteria.min_intervals {
-            let mser = m2 / (cnt as f64 * cnt as f64);
-            // `<=` while going backwards keeps the smallest d among ties.
-            if mser <= best.0 {
-                best = (mser, d);
-            }
-        }
-    }
+    let best = mser_truncation(series.iter().map(|s| s.w), criteria.min_intervals);
     let (mser, d) = best;
     let mut st = window_stats(series, d, mser);
     let z = criteria.z;

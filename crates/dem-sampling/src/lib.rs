@@ -15,6 +15,7 @@
 //! | [`centre`] | v(0): the pooled innermost bins divided by the fitted shape's flux-weighted mean over that disc | v̂(0) = v̄_pool / F, F = ∫₀^X (1 − s)^q ds / ∫₀^X (1 − s)^p ds, p = 1/ν_v + 1/ν_φ, q = p + 1/ν_v |
 //! | [`batch`] | batch-means SEs of v(r) (and a pool of bins, v(0)) and of φ(r) | SE² = B/(B − 1) Σ_b (S_b − v N_b)² / N²; SE = s(φ̄_b)/√B |
 //! | [`decomposition`] | the paper's ρ∫⟨φ⟩⟨v⟩ dA against the counted W: position, weighting and correlation terms, batch-means SEs | u^V = Σ d / Σ 1/\|v_z\| per interval; correlation = −ρ Σ A cov(φ, u^V) |
+//! | [`stats`] | the statistics the others share: mean/SD, Welford, batch means, the ratio estimator, blocking, MSER | SE = s/√n; SE² = n/(n − 1) Σ e²/N²; se_{l'} ≤ se_l + 2√(δ_l² + δ_{l'}²); MSER(d) = Σ_{i≥d} (x_i − x̄_d)²/(n − d)² |
 //! | [`mod@flow_rate`] | net W from crossings with block / blocking SE, flow series, steady-state detection, W from profiles | W = Σ d_i m_i / (t1 − t0) (down − up); SE = s(W_b)/√n_b; W = −ρ Σ φ_k v_k π (r_{k+1}² − r_k²) |
 //!
 //! Typical use inside a run: every few steps call [`detect_crossings`] with the start-of-step
@@ -31,6 +32,7 @@ pub mod error;
 pub mod flow_rate;
 pub mod prism;
 pub mod radial;
+pub mod stats;
 
 pub use batch::{snapshot_batch_se, BatchedVelocity};
 pub use centre::{centre_velocity, fit_nu_v, flux_weighted_shape, CentreVelocity, NuFit, NuSource};
@@ -49,6 +51,7 @@ pub use radial::{
     phi_profile, velocity_profile, BinSpacing, CentralEstimate, ColumnProfile, ProfileAccumulator,
     RadialBins, VelocityProfile,
 };
+pub use stats::{BLOCKING_BASE_BLOCKS, BLOCKING_MIN_BLOCKS};
 
 /// A crossing at `r` on the x axis, for the statistical tests.
 #[cfg(test)]

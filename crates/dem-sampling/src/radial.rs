@@ -45,6 +45,7 @@
 use crate::crossing::Crossing;
 use crate::error::{check_finite, check_len, check_positive, Result, SamplingError};
 use crate::prism::PrismGrid;
+use crate::stats::{RatioSums, Welford};
 
 /// How the bin edges are spaced in r.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -189,38 +190,6 @@ impl RadialBins {
     }
 }
 
-/// Running mean and variance (Welford), one per bin.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-struct Welford {
-    n: usize,
-    mean: f64,
-    m2: f64,
-}
-
-impl Welford {
-    #[inline]
-    fn push(&mut self, x: f64) {
-        self.n += 1;
-        let d = x - self.mean;
-        self.mean += d / self.n as f64;
-        self.m2 += d * (x - self.mean);
-    }
-    fn mean(&self) -> f64 {
-        if self.n == 0 {
-            f64::NAN
-        } else {
-            self.mean
-        }
-    }
-    fn se(&self) -> f64 {
-        if self.n < 2 {
-            f64::NAN
-        } else {
-            (self.m2 / (self.n - 1) as f64 / self.n as f64).sqrt()
-        }
-    }
-}
-
 /// φ(r) from prism columns.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ColumnProfile {
@@ -296,7 +265,7 @@ pub struct VelocityProfile {
     /// Direction-weighted mean radius per bin, Σ d r / N (m; NaN unless N > 0).
     pub r_mean: Vec<f64>,
     /// Per-bin sums, kept for [`VelocityProfile::central`], and their shift (m/s).
-    stats: Vec<DirectedSums>,
+    stats: Vec<RatioSums>,
     shift: f64,
 }
 
@@ -315,65 +284,12 @@ pub struct CentralEstimate {
     pub r_max: f64,
 }
 
-/// Sums of a direction-weighted mean about the shift c (module doc): bins pool by adding them.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-struct DirectedSums {
-    /// Crossings of either direction.
-    n: usize,
-    /// Σ d (net count).
-    net: i64,
-    /// Σ w, Σ w², Σ d w with w = v_z − c d.
-    w: f64,
-    w2: f64,
-    dw: f64,
-}
-
-impl DirectedSums {
-    #[inline]
-    fn push(&mut self, vz: f64, d: i8, shift: f64) {
-        let d = d as f64;
-        let w = vz - shift * d;
-        self.n += 1;
-        self.net += d as i64;
-        self.w += w;
-        self.w2 += w * w;
-        self.dw += d * w;
-    }
-    fn add(&mut self, o: &DirectedSums) {
-        self.n += o.n;
-        self.net += o.net;
-        self.w += o.w;
-        self.w2 += o.w2;
-        self.dw += o.dw;
-    }
-    /// v − c = Σ w / N (Σ v_z = Σ w + c N), NaN unless N > 0.
-    fn offset(&self) -> f64 {
-        if self.net > 0 {
-            self.w / self.net as f64
-        } else {
-            f64::NAN
-        }
-    }
-    fn mean(&self, shift: f64) -> f64 {
-        self.offset() + shift
-    }
-    fn se(&self) -> f64 {
-        let m = self.offset();
-        if self.n < 2 || !m.is_finite() {
-            return f64::NAN;
-        }
-        let n = self.n as f64;
-        let ss = (self.w2 - 2.0 * m * self.dw + m * m * n).max(0.0);
-        (n / (n - 1.0) * ss).sqrt() / self.net as f64
-    }
-}
-
 /// v(r): the direction-weighted mean of `vz` of `crossings` (module doc) binned by their `r`
 /// (distance from the axis of the [`crate::crossing::OutletPlane`] that recorded them). Errors
 /// on a non-finite vz or r, or a direction other than ±1.
 pub fn velocity_profile(crossings: &[Crossing], bins: &RadialBins) -> Result<VelocityProfile> {
     let n = bins.nbins();
-    let mut stats = vec![DirectedSums::default(); n];
+    let mut stats = vec![RatioSums::default(); n];
     let mut outside = 0;
     let mut dr = vec![0.0; n];
     // The shift: the first crossing's speed as a downward velocity, u = d v_z.
@@ -421,7 +337,7 @@ pub fn velocity_profile(crossings: &[Crossing], bins: &RadialBins) -> Result<Vel
             .collect(),
         edges: bins.edges().to_vec(),
         mean: stats.iter().map(|s| s.mean(shift)).collect(),
-        se: stats.iter().map(DirectedSums::se).collect(),
+        se: stats.iter().map(RatioSums::se).collect(),
         count: stats.iter().map(|s| s.net).collect(),
         crossings: stats.iter().map(|s| s.n).collect(),
         outside,
@@ -444,7 +360,7 @@ impl VelocityProfile {
             });
         }
         // The sums about one shift pool by addition.
-        let mut acc = DirectedSums::default();
+        let mut acc = RatioSums::default();
         for s in &self.stats[..k] {
             acc.add(s);
         }

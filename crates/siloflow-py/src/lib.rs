@@ -772,7 +772,7 @@ fn window_results<'py>(
 /// dict: w (kg/s), se (kg/s), block_len (s), n_blocks, plateau, count (net crossings in the
 /// window).
 #[pyfunction]
-#[pyo3(signature = (times, mass, t0, t1, base_blocks=64, min_blocks=4, direction=None))]
+#[pyo3(signature = (times, mass, t0, t1, base_blocks=dem_sampling::BLOCKING_BASE_BLOCKS, min_blocks=dem_sampling::BLOCKING_MIN_BLOCKS, direction=None))]
 #[allow(clippy::too_many_arguments)]
 fn blocking_analysis<'py>(
     py: Python<'py>,
@@ -915,6 +915,8 @@ fn snapshot_profile<'py>(py: Python<'py>, profiles: Vec<Vec<f64>>) -> PyResult<B
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add("BLOCKING_BASE_BLOCKS", dem_sampling::BLOCKING_BASE_BLOCKS)?;
+    m.add("BLOCKING_MIN_BLOCKS", dem_sampling::BLOCKING_MIN_BLOCKS)?;
     m.add_class::<PyMaterial>()?;
     m.add_class::<PyScene>()?;
     m.add_class::<PySimulation>()?;

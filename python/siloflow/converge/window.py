@@ -18,10 +18,10 @@ from siloflow._typing import Array, PathLike
 
 __all__ = ["BASE_BLOCKS", "MIN_BLOCKS", "Blocking", "WindowResult", "blocking_analysis", "window_results"]
 
-#: The engine's blocking analysis of W (``siloflow::run::window``): 64 base blocks halved down to
-#: 4, and only when the window holds at least 64 crossings.
-BASE_BLOCKS = 64
-MIN_BLOCKS = 4
+#: The engine's blocking analysis of W (dem-sampling's ``stats``, through ``siloflow._core``): 64
+#: base blocks halved down to 4, and only when the window holds at least 64 crossings.
+BASE_BLOCKS: int = _core.BLOCKING_BASE_BLOCKS
+MIN_BLOCKS: int = _core.BLOCKING_MIN_BLOCKS
 
 
 @dataclass(frozen=True)

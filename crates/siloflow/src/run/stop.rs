@@ -88,12 +88,19 @@ pub fn sampling_end(
             .copied()
             .collect();
         let (times, direction) = times_and_directions(&in_window);
-        if times.len() >= 64 {
+        if times.len() >= ds::BLOCKING_BASE_BLOCKS {
             let net = ds::Masses::Directed {
                 mass,
                 direction: &direction,
             };
-            if let Ok(b) = ds::blocking_analysis(&times, net, t_sample, now, 64, 4) {
+            if let Ok(b) = ds::blocking_analysis(
+                &times,
+                net,
+                t_sample,
+                now,
+                ds::BLOCKING_BASE_BLOCKS,
+                ds::BLOCKING_MIN_BLOCKS,
+            ) {
                 let rel = b.se / b.w;
                 if rel <= s.target_relative_se {
                     return Ok(Some(format!(

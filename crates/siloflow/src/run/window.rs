@@ -22,11 +22,11 @@ use dem_sampling as ds;
 use serde_json::json;
 use std::path::Path;
 
-/// Base and smallest block counts of W's blocking analysis; it is run when the window holds at
-/// least [`BASE_BLOCKS`] crossings.
-pub const BASE_BLOCKS: usize = 64;
+/// Base and smallest block counts of W's blocking analysis (dem-sampling's statistics); it is
+/// run when the window holds at least [`BASE_BLOCKS`] crossings.
+pub const BASE_BLOCKS: usize = ds::BLOCKING_BASE_BLOCKS;
 /// See [`BASE_BLOCKS`].
-pub const MIN_BLOCKS: usize = 4;
+pub const MIN_BLOCKS: usize = ds::BLOCKING_MIN_BLOCKS;
 
 /// What the window statistics need of the scene.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -328,14 +328,15 @@ impl WindowStats {
 }
 
 /// How the profiles' SEs are batched: B batches of the window, as long as W's blocking length
-/// (the flow's correlation time), B = ⌊(t1 − t0)/τ_block⌋ clamped to 2 ≤ B ≤ 32; without a
+/// (the flow's correlation time), B = ⌊(t1 − t0)/τ_block⌋ clamped to 2 ≤ B ≤ 32
+/// ([`ds::stats::batch_count`]); without a
 /// blocking length (fewer than [`BASE_BLOCKS`] crossings), none, and the SEs treat the samples
 /// as independent.
 fn profile_batches(t0: f64, t1: f64, block_len: f64) -> Option<usize> {
-    if !(t0.is_finite() && t1.is_finite() && t1 > t0 && block_len.is_finite() && block_len > 0.0) {
+    if !(t0.is_finite() && t1.is_finite()) {
         return None;
     }
-    Some(((t1 - t0) / block_len).floor().clamp(2.0, 32.0) as usize)
+    ds::stats::batch_count(t1 - t0, block_len, ds::stats::PROFILE_MAX_BATCHES)
 }
 
 /// Whether a snapshot at `time` belongs to the window: t0 − 1e-9 ≤ time ≤ t1 + 1e-9.
@@ -581,12 +582,10 @@ fn decomposition(
     if snaps.len() < 4 || t1 <= t0 || !t1.is_finite() || !t0.is_finite() {
         return Ok(None);
     }
-    let by_blocking = if block_len.is_finite() && block_len > 0.0 {
-        ((t1 - t0) / block_len).floor() as usize
-    } else {
-        8
-    };
-    let batches = by_blocking.clamp(2, 16).min(snaps.len() / 2);
+    // Without W's blocking length, 8 batches.
+    let batches = ds::stats::batch_count(t1 - t0, block_len, ds::stats::DECOMPOSITION_MAX_BATCHES)
+        .unwrap_or(8)
+        .min(snaps.len() / 2);
     Ok(Some(ds::flux_decomposition(
         window,
         &snaps,
