@@ -14,8 +14,8 @@
 //! forces: it is integrated only when a scene asks for orientations (`ORIENT`), and ω is only
 //! updated when torques exist (`FRICTION`).
 
+use crate::observer::PlaneCandidate;
 use crate::particles::Vec3;
-use crate::simulation::PlaneCandidate;
 use nalgebra::UnitQuaternion;
 
 /// Slices of the particle arrays for one chunk of particles.

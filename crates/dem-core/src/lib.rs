@@ -12,6 +12,8 @@
 //! * [`neighbor`]: cell list and Verlet list;
 //! * [`overlap`]: overlaps from positions alone (checking added spheres, relaxing a packing);
 //! * [`integrator`] (private): velocity Verlet and Fincham leap-frog;
+//! * [`observer`]: what an observer of the step loop sees (the watched plane's candidates) and
+//!   may ask for (relocations);
 //! * [`simulation`]: the step pipeline and the public API;
 //! * [`timing`]: where a step's wall time goes.
 
@@ -22,6 +24,7 @@ mod history;
 mod integrator;
 pub mod material;
 pub mod neighbor;
+pub mod observer;
 pub mod overlap;
 pub mod particles;
 pub mod simulation;

@@ -424,3 +424,14 @@ pub fn brute_force_pairs(pos: &[Vec3], radius: &[f64], skin: f64) -> Vec<(u32, u
     }
     out
 }
+
+/// Counters of the broad phase.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct BroadPhaseStats {
+    /// Neighbour-list builds.
+    pub rebuilds: u64,
+    /// Spatial re-sorts of storage.
+    pub sorts: u64,
+    /// Pairs in the current list.
+    pub pairs: usize,
+}

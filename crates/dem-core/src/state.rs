@@ -13,7 +13,7 @@
 //! siloflow checkpoint; every f64 is stored as its 8 bytes, so a state reads back bit for bit.
 
 use crate::error::{DemError, Result};
-use crate::simulation::BroadPhaseStats;
+use crate::neighbor::BroadPhaseStats;
 
 const MAGIC: &[u8; 14] = b"SILOFLOW-STATE";
 const VERSION: u32 = 4;
