@@ -2,13 +2,29 @@
 //!
 //! Ctrl-C during `run` or `fill` stops the run at its next step with a checkpoint of that moment
 //! (exit code 130; continue with `--resume`). A second Ctrl-C, or one during any other command,
-//! ends the process at once.
+//! ends the process at once. A closed output pipe (`siloflow check scene.toml | head -3`) ends
+//! it quietly, as it does any Unix tool.
 
 use std::ffi::OsString;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
+/// Restores the default action of SIGPIPE. The Rust runtime ignores it, so that a write to a
+/// pipe whose reader has gone is an error, which `println!` turns into a panic; with the default
+/// the process ends at that write, silently.
+#[cfg(unix)]
+fn default_sigpipe() {
+    // SAFETY: signal(2) with a valid signal number and SIG_DFL, before any other thread exists.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+}
+
+#[cfg(not(unix))]
+fn default_sigpipe() {}
+
 fn main() -> std::process::ExitCode {
+    default_sigpipe();
     let args: Vec<OsString> = std::env::args_os().collect();
     let checkpoints = matches!(args.get(1).and_then(|a| a.to_str()), Some("run" | "fill"));
     let interrupt = if checkpoints {

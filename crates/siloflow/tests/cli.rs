@@ -58,6 +58,23 @@ fn every_shipped_scene_checks() {
     );
 }
 
+/// A reader that goes away (`siloflow check scene.toml | head -1`) ends the command quietly:
+/// no panic on the closed pipe.
+#[cfg(unix)]
+#[test]
+fn a_closed_output_pipe_is_not_a_panic() {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_siloflow"))
+        .args(["check", &scene("paper_R09.toml")])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!err.contains("panicked"), "{err}");
+}
+
 #[test]
 fn invalid_scene_exits_2_with_a_one_line_reason() {
     let tmp = tempfile::Builder::new()
