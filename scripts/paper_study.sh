@@ -1,0 +1,96 @@
+#!/usr/bin/env bash
+# The paper's study at its own scale (131 072 spheres, k_n = 1e8; docs/physics.md §11), run from
+# one pinned build, in the background, resumable at every step.
+#
+#   bash scripts/paper_study.sh pin COMMIT     build COMMIT's binary and wheel into runs/pinned-<short>/
+#                                              (a git worktree, a venv of its own; the work tree's
+#                                              own build is not touched)
+#   bash scripts/paper_study.sh fill           the paper sweep's fill (one thread), as the sweep's
+#                                              own fill task: runs/paper/fills/<key>/
+#   bash scripts/paper_study.sh dt SEED...     the time-step measurement: stiff_R06_tc20 and
+#                                              stiff_R06_dt1e-6, one fill per seed, into runs/dt_kn1e8/
+#   bash scripts/paper_study.sh dt-report DIR  the paired differences of the time-step runs into DIR
+#   bash scripts/paper_study.sh status         where each run stands
+#
+# Every command but pin uses the newest runs/pinned-* (or PINNED=runs/pinned-<short>) and the
+# scenes of that commit. Rerun a command to continue it: fills and runs resume from their
+# checkpoints (written every 0.5 s of simulated time and every 10 min of wall time). Run a
+# command in the background with nohup; its console goes to runs/logs/.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+ROOT=$(pwd)
+
+pinned() {
+    local p=${PINNED:-$(ls -d runs/pinned-* 2>/dev/null | sort | tail -1)}
+    [ -n "$p" ] && [ -x "$p/bin/siloflow" ] || { echo "no pinned build: run 'bash scripts/paper_study.sh pin COMMIT' first" >&2; exit 2; }
+    echo "$ROOT/$p"
+}
+
+activate() {
+    local p; p=$(pinned)
+    export PATH="$p/venv/bin:$p/bin:$PATH" VIRTUAL_ENV="$p/venv"
+    SCENES="$p/src/scenes"
+}
+
+case "${1:-}" in
+pin)
+    commit=$(git rev-parse --verify "${2:?pin needs a commit}^{commit}")
+    p="runs/pinned-${commit:0:7}"
+    [ -e "$p/src" ] || git worktree add -q "$p/src" "$commit"
+    (cd "$p/src" && cargo build --release -p siloflow)
+    mkdir -p "$p/bin"
+    cp "$p/src/target/release/siloflow" "$p/bin/siloflow" 2>/dev/null || cp "${CARGO_TARGET_DIR:-$p/src/target}/release/siloflow" "$p/bin/siloflow"
+    [ -d "$p/venv" ] || python3 -m venv --system-site-packages "$p/venv"
+    (cd "$p/src" && "$ROOT/$p/venv/bin/pip" install --quiet --no-deps --no-build-isolation .)
+    "$p/venv/bin/python" -m pip freeze > "$p/pip-freeze.txt"
+    echo "pinned $commit in $p"
+    ;;
+fill)
+    activate
+    mkdir -p runs/logs
+    python - "$SCENES/paper_R09.toml" <<'PY'
+import json, sys, time
+from siloflow.sweep import make_tasks, fill_task
+t = make_tasks([sys.argv[1]], None)[0]
+print("fill key", t.fill_key, flush=True)
+t0 = time.time()
+print(json.dumps(fill_task("runs/paper", t, 1)), "wall", time.time() - t0, flush=True)
+PY
+    ;;
+dt)
+    shift
+    [ $# -gt 0 ] || { echo "dt needs seeds" >&2; exit 2; }
+    activate
+    siloflow sweep "$SCENES/stiff_R06_tc20.toml" "$SCENES/stiff_R06_dt1e-6.toml" --out runs/dt_kn1e8 \
+        --seed-list "$@" --workers 1 --threads-per-worker 1
+    ;;
+dt-report)
+    activate
+    python -m siloflow.converge.paired runs/dt_kn1e8 --ref stiff_R06_dt1e-6 --test stiff_R06_tc20 --out "${2:?dt-report needs an output directory}"
+    ;;
+status)
+    activate
+    python - <<'PY'
+import json, pathlib
+for d in sorted(pathlib.Path("runs").glob("*/runs/scene=*/seed=*")) + sorted(pathlib.Path("runs/paper/fills").glob("*")):
+    j = d / ("run.json" if (d / "run.json").is_file() else "fill.json")
+    if j.is_file():
+        s = json.loads(j.read_text())
+        print(f"{d}: {s.get('status')}, t = {s.get('simulated_time_s'):.3f} s simulated, {s.get('wall_time_s'):.0f} s wall")
+    elif (d / "checkpoint.bin").is_file():
+        # The checkpoint: the magic, the format (u32), one MessagePack document {driver, engine}
+        # (msgpack comes with dask's distributed).
+        import msgpack
+        doc = msgpack.unpackb((d / "checkpoint.bin").read_bytes()[23:], raw=False, strict_map_key=False)
+        dr = doc["driver"]
+        print(f"{d}: checkpoint at t = {dr['last_checkpoint']:.3f} s simulated ({dr['phase']}), "
+              f"{dr['wall_time']:.0f} s wall, {dr['particle_steps']:.3e} particle-steps")
+    else:
+        print(f"{d}: started, no checkpoint yet")
+PY
+    ;;
+*)
+    sed -n '2,20p' "$0"
+    exit 2
+    ;;
+esac
