@@ -10,9 +10,10 @@
 #   bash scripts/paper_study.sh dt SEED...     the time-step measurement: stiff_R06_tc20 and
 #                                              stiff_R06_dt1e-6, one fill per seed, into runs/dt_kn1e8/
 #   bash scripts/paper_study.sh dt-report DIR  the paired differences of the time-step runs into DIR
+#                                              (with the work tree's installed package)
 #   bash scripts/paper_study.sh status         where each run stands
 #
-# Every command but pin uses the newest runs/pinned-* (or PINNED=runs/pinned-<short>) and the
+# Every command but pin and dt-report uses the newest runs/pinned-* (or PINNED=runs/pinned-<short>) and the
 # scenes of that commit. Rerun a command to continue it: fills and runs resume from their
 # checkpoints (written every 0.5 s of simulated time and every 10 min of wall time). Run a
 # command in the background with nohup; its console goes to runs/logs/.
@@ -65,8 +66,9 @@ dt)
         --seed-list "$@" --workers 1 --threads-per-worker 1
     ;;
 dt-report)
-    activate
-    python -m siloflow.converge.paired runs/dt_kn1e8 --ref stiff_R06_dt1e-6 --test stiff_R06_tc20 --out "${2:?dt-report needs an output directory}"
+    # The analysis runs from the work tree's installed package (pip install .), which may be newer
+    # than the pinned build: the runs' own run.json name the commit that simulated them.
+    python3 -m siloflow.converge.paired runs/dt_kn1e8 --ref stiff_R06_dt1e-6 --test stiff_R06_tc20 --out "${2:?dt-report needs an output directory}"
     ;;
 status)
     activate
