@@ -69,3 +69,9 @@ def test_no_common_seed_is_an_error(micro_run):
     run = micro_run
     with pytest.raises(ValueError, match="no seed has both"):
         pr.pair_runs({1: run}, {2: run})
+
+
+def test_the_command_says_in_one_line_when_no_seed_is_paired(tmp_path, capsys):
+    assert pr.main([str(tmp_path), "--ref", "a", "--test", "b", "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: paired study: no seed has both") and err.count("\n") == 1

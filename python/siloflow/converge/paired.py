@@ -189,8 +189,9 @@ def sweep_runs(root: Any, scene: str) -> dict[int, Any]:
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m siloflow.converge.paired ROOT --ref SCENE --test SCENE --out DIR``: the paired
     study of two scenes of one sweep; writes pairs.parquet, differences.parquet, costs.parquet
-    and prints the differences."""
+    and prints the differences. Exit 2 with a one-line reason when no seed has both runs."""
     import argparse
+    import sys
     from pathlib import Path
 
     p = argparse.ArgumentParser(prog="python -m siloflow.converge.paired", description=main.__doc__)
@@ -199,7 +200,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--test", required=True, help="the cheaper scene (file stem)")
     p.add_argument("--out", required=True, help="output directory")
     a = p.parse_args(argv)
-    pairs = pair_runs(sweep_runs(a.root, a.ref), sweep_runs(a.root, a.test))
+    try:
+        pairs = pair_runs(sweep_runs(a.root, a.ref), sweep_runs(a.root, a.test))
+    except ValueError as e:
+        print(f"error: {e} (finished runs of {a.ref} and {a.test} under {a.root}/runs/)", file=sys.stderr)
+        return 2
     diff = paired_differences(pairs)
     costs = paired_costs(pairs)
     out = Path(a.out)
