@@ -149,6 +149,24 @@ pub(crate) fn check_all_finite(field: &'static str, values: &[f64], unit: &str) 
     }
 }
 
+/// Each named field of element `index` of a slice of records must be finite: the first that is
+/// not is an [`SamplingError::ElementOutOfRange`] naming it.
+pub(crate) fn check_fields_finite<const N: usize>(
+    index: usize,
+    fields: [(&'static str, f64); N],
+) -> Result<()> {
+    match fields.into_iter().find(|(_, v)| !v.is_finite()) {
+        None => Ok(()),
+        Some((field, value)) => Err(SamplingError::ElementOutOfRange {
+            field,
+            index,
+            component: None,
+            value,
+            allowed: "finite".into(),
+        }),
+    }
+}
+
 /// Every component of every element of `values` must be finite.
 pub(crate) fn check_all_finite3(
     field: &'static str,

@@ -413,21 +413,14 @@ fn check_series(series: &[FlowInterval], min: usize, reference: &'static str) ->
         });
     }
     for (i, s) in series.iter().enumerate() {
-        for (field, v) in [
-            ("series.w", s.w),
-            ("series.t_start", s.t_start),
-            ("series.t_end", s.t_end),
-        ] {
-            if !v.is_finite() {
-                return Err(SamplingError::ElementOutOfRange {
-                    field,
-                    index: i,
-                    component: None,
-                    value: v,
-                    allowed: "finite".into(),
-                });
-            }
-        }
+        crate::error::check_fields_finite(
+            i,
+            [
+                ("series.w", s.w),
+                ("series.t_start", s.t_start),
+                ("series.t_end", s.t_end),
+            ],
+        )?;
     }
     Ok(())
 }

@@ -295,17 +295,7 @@ pub fn velocity_profile(crossings: &[Crossing], bins: &RadialBins) -> Result<Vel
     // The shift: the first crossing's speed as a downward velocity, u = d v_z.
     let shift = crossings.first().map_or(0.0, |c| c.direction as f64 * c.vz);
     for (i, c) in crossings.iter().enumerate() {
-        for (field, v) in [("crossings.vz", c.vz), ("crossings.r", c.r)] {
-            if !v.is_finite() {
-                return Err(SamplingError::ElementOutOfRange {
-                    field,
-                    index: i,
-                    component: None,
-                    value: v,
-                    allowed: "finite".into(),
-                });
-            }
-        }
+        crate::error::check_fields_finite(i, [("crossings.vz", c.vz), ("crossings.r", c.r)])?;
         if c.direction != 1 && c.direction != -1 {
             return Err(SamplingError::ElementOutOfRange {
                 field: "crossings.direction",

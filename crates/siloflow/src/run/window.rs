@@ -333,9 +333,7 @@ impl WindowStats {
 /// blocking length (fewer than [`BASE_BLOCKS`] crossings), none, and the SEs treat the samples
 /// as independent.
 fn profile_batches(t0: f64, t1: f64, block_len: f64) -> Option<usize> {
-    if !(t0.is_finite() && t1.is_finite()) {
-        return None;
-    }
+    // A window with an infinite or NaN end has no finite span, and batch_count says None.
     ds::stats::batch_count(t1 - t0, block_len, ds::stats::PROFILE_MAX_BATCHES)
 }
 
