@@ -368,8 +368,7 @@ mod tests {
         let stages = s.fill_stages();
         let last = stages.len() as u32 - 1;
         let report_at = |depth: f64| {
-            let cfg =
-                super::super::engine_config(&s, super::super::Phase::Fill { stage: last }, None);
+            let cfg = super::super::engine_config(&s, Some(stages[last as usize]));
             let mut sim = Simulation::new(cfg, 1).unwrap();
             let at = ParticleInit::at_rest(Vec3::new(0.0, 0.05, r - depth), r);
             sim.add_particles_with(&[at], dem_core::OverlapPolicy::Allow)

@@ -16,7 +16,7 @@
 //! skipped whenever the bound lies above the re-insertion depth.
 
 use super::reinsert::Surface;
-use super::{CrossingRec, RunError};
+use super::RunError;
 use crate::rng::Rng;
 use dem_core::{Particles, PlaneCandidate, PlaneWatch, Relocation, StepObserver, Vec3};
 use dem_sampling as ds;
@@ -59,7 +59,7 @@ pub struct Discharge<'a> {
     /// Re-insertion random numbers.
     pub rng: &'a mut Rng,
     /// Crossings found so far.
-    pub crossings: &'a mut Vec<CrossingRec>,
+    pub crossings: &'a mut Vec<ds::Crossing>,
     /// Re-insertions so far.
     pub reinsertions: &'a mut u64,
     /// Energy put in by re-insertion during this call, J.
@@ -86,7 +86,7 @@ impl StepObserver for Discharge<'_> {
         }
         let crossings = &mut *self.crossings;
         match candidate_crossings(p, &watch.candidates, time, dt, plane, self.inv_mass, |c| {
-            crossings.push((&c).into())
+            crossings.push(c)
         }) {
             Ok(()) => self.lowest = watch.lowest,
             Err(e) => self.error = Some(e),

@@ -10,18 +10,21 @@
 //!   the window so far) is at or below `sampling.target_relative_se`; `discharge.duration`
 //!   bounds it.
 //!
+//! * **Clog**: at every check of either phase, [`clogged`].
+//!
 //! W, the flow series and the blocking analysis are net (each crossing's mass weighted by its
 //! direction, down minus up), as in the summary. With `discharge.fixed_windows` both phases last
 //! exactly their given lengths.
 
-use super::{times_and_directions, CrossingRec, RunError};
+use super::study::times_and_directions;
+use super::RunError;
 use crate::scene::Scene;
 use dem_sampling as ds;
 
 /// Why the transient ends now (`now` s, the outlet opened at `t_open` s), or None.
 pub fn transient_end(
     scene: &Scene,
-    crossings: &[CrossingRec],
+    crossings: &[ds::Crossing],
     mass: f64,
     t_open: f64,
     now: f64,
@@ -68,7 +71,7 @@ pub fn transient_end(
 /// or None.
 pub fn sampling_end(
     scene: &Scene,
-    crossings: &[CrossingRec],
+    crossings: &[ds::Crossing],
     mass: f64,
     t_sample: f64,
     now: f64,
@@ -82,9 +85,9 @@ pub fn sampling_end(
         return Ok(at_bound.then(|| format!("fixed window: discharge.duration = {} s", d.duration)));
     }
     if s.target_relative_se > 0.0 && snapshots >= s.min_configurations as usize {
-        let in_window: Vec<CrossingRec> = crossings
+        let in_window: Vec<ds::Crossing> = crossings
             .iter()
-            .filter(|c| c.0 >= t_sample && c.0 < now)
+            .filter(|c| c.time >= t_sample && c.time < now)
             .copied()
             .collect();
         let (times, direction) = times_and_directions(&in_window);
@@ -117,4 +120,87 @@ pub fn sampling_end(
             d.duration, s.target_relative_se
         )
     }))
+}
+
+/// How long an open outlet may let no sphere through before the run is called clogged, s.
+pub const CLOG_TIME: f64 = 1.0;
+
+/// The clog rule, checked at every check of the transient and the sampling: the outlet (opened
+/// at `t_open` s) is clogged at `now` when no sphere has left through it for more than
+/// [`CLOG_TIME`], or, when the sampling window that began at `closing` s closes now, during that
+/// whole window however short. A sphere leaves at a downward crossing: one bouncing back up and
+/// down at the plane does not keep a clogged outlet open. A scene without an outlet never clogs.
+/// Returns the message that ends the run.
+pub fn clogged(
+    scene: &Scene,
+    crossings: &[ds::Crossing],
+    t_open: f64,
+    now: f64,
+    closing: Option<f64>,
+) -> Option<String> {
+    if scene.outlet.radius <= 0.0 {
+        return None;
+    }
+    let down = |c: &&ds::Crossing| c.direction == ds::DOWN;
+    let last = crossings.iter().rev().find(down).map_or(t_open, |c| c.time);
+    if now - last > CLOG_TIME {
+        return Some(format!(
+            "clogged: no sphere left through the outlet between t = {last:.3} s and t = {now:.3} s"
+        ));
+    }
+    let t0 = closing?;
+    (!crossings.iter().filter(down).any(|c| c.time >= t0)).then(|| {
+        format!(
+            "clogged: no sphere left through the outlet during the sampling window (t = {t0:.3} s to {now:.3} s)"
+        )
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scene(outlet_radius: f64) -> Scene {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenes/tiny_R04.toml");
+        let mut s = Scene::from_toml(&std::fs::read_to_string(path).unwrap()).unwrap();
+        s.outlet.radius = outlet_radius;
+        s
+    }
+
+    fn crossing(time: f64, direction: i8) -> ds::Crossing {
+        ds::Crossing {
+            time,
+            id: 0,
+            x: 0.0,
+            y: 0.0,
+            r: 0.0,
+            vx: 0.0,
+            vy: 0.0,
+            vz: -(direction as f64),
+            direction,
+        }
+    }
+
+    /// The one clog rule: more than CLOG_TIME without a downward crossing clogs; an upward
+    /// crossing does not keep the outlet open; a closing window with no exit clogs however
+    /// short; a scene without an outlet never clogs.
+    #[test]
+    fn the_clog_rule_reads_the_downward_crossings() {
+        let s = scene(0.02);
+        let open = 1.0;
+        let exits = [crossing(1.2, ds::DOWN), crossing(1.9, ds::UP)];
+        assert_eq!(clogged(&s, &exits, open, 2.1, None), None);
+        let m = clogged(&s, &exits, open, 1.2 + CLOG_TIME + 0.01, None).unwrap();
+        assert!(m.starts_with("clogged") && m.contains("t = 1.200 s"), "{m}");
+        assert!(clogged(&s, &[], open, open + CLOG_TIME + 0.01, None).is_some());
+        assert_eq!(clogged(&s, &[], open, open + 0.5, None), None);
+        // A window of 0.3 s from t = 1.5 s with no exit in it, closing at 1.8 s.
+        let w = clogged(&s, &exits, open, 1.8, Some(1.5)).unwrap();
+        assert!(
+            w.contains("sampling window (t = 1.500 s to 1.800 s)"),
+            "{w}"
+        );
+        assert_eq!(clogged(&s, &exits, open, 1.8, Some(1.2)), None);
+        assert_eq!(clogged(&scene(0.0), &[], open, 10.0, Some(1.5)), None);
+    }
 }

@@ -6,10 +6,10 @@
 //! through again counts once. `run.json` also gives the downward-only W (what counting the
 //! downward crossings alone would give) and the number of upward crossings beside it.
 
+use super::phase::Window;
+use super::study::{times_and_directions, SnapshotRec, Study};
 use super::window::{window_stats, PhiSnapshot, WindowInput, WindowScene};
-use super::{
-    arrow_err, nan_as_json as nan_to_null, times_and_directions, DriverState, RunError, SnapshotRec,
-};
+use super::{arrow_err, nan_as_json as nan_to_null, RunError};
 use crate::files;
 use crate::scene::Scene;
 use crate::tables::{self, PackingSnapshot};
@@ -138,8 +138,10 @@ fn phi_snapshot(s: &SnapshotRec) -> PhiSnapshot<'_> {
 
 /// What [`finish`] summarises.
 pub struct Finished<'a> {
-    /// The driver's state.
-    pub st: &'a DriverState,
+    /// What the run measured.
+    pub study: &'a Study,
+    /// Its opening and sampling window, as far as reached.
+    pub window: Window,
     /// The simulation at the end.
     pub sim: &'a Simulation,
     /// Threads used.
@@ -150,18 +152,15 @@ pub struct Finished<'a> {
 
 /// Analyses the sampling window, writes the tables and `run.json`, and returns the summary.
 pub fn finish(scene: &Scene, f: &Finished<'_>, out: &Path) -> Result<serde_json::Value, RunError> {
-    let (st, sim, threads, complete) = (f.st, f.sim, f.threads, f.complete);
+    let (st, sim, threads, complete) = (f.study, f.sim, f.threads, f.complete);
     let radius = scene.particles.radius;
     let mass = scene.material.material().sphere_mass(radius);
     let now = sim.time();
-    let crossings: Vec<ds::Crossing> = st.crossings.iter().map(Into::into).collect();
-    let opened = st.t_open.is_finite();
-    let t_sample = st.t_sample;
-    let t_end = if st.t_stop.is_finite() {
-        st.t_stop
-    } else {
-        now
-    };
+    let crossings = &st.crossings;
+    let opened = f.window.opened.is_some();
+    // The window statistics take NaN for a window not yet begun.
+    let t_sample = f.window.sampled_from.unwrap_or(f64::NAN);
+    let t_end = f.window.stopped.unwrap_or(now);
     let (all_times, all_directions) = times_and_directions(&st.crossings);
     // The window statistics: the same function that evaluates any window of the run's tables.
     let snapshots: Vec<PhiSnapshot<'_>> = st.snapshots.iter().map(phi_snapshot).collect();
@@ -169,7 +168,7 @@ pub fn finish(scene: &Scene, f: &Finished<'_>, out: &Path) -> Result<serde_json:
     let ws = window_stats(
         &WindowScene::of(scene),
         &WindowInput {
-            crossings: &crossings,
+            crossings,
             snapshots: &snapshots,
             fine: &fine,
         },
@@ -183,14 +182,15 @@ pub fn finish(scene: &Scene, f: &Finished<'_>, out: &Path) -> Result<serde_json:
     let mut flow = Vec::new();
     let mut steady = serde_json::Value::Null;
     let mut steady_state = None;
-    if opened && now - st.t_open >= scene.sampling.flow_interval {
+    let t_open = f.window.opened.unwrap_or(f64::NAN);
+    if opened && now - t_open >= scene.sampling.flow_interval {
         flow = ds::flow_series(
             &all_times,
             ds::Masses::Directed {
                 mass,
                 direction: &all_directions,
             },
-            st.t_open,
+            t_open,
             now,
             scene.sampling.flow_interval,
         )?;
@@ -232,7 +232,7 @@ pub fn finish(scene: &Scene, f: &Finished<'_>, out: &Path) -> Result<serde_json:
     // Tables.
     files::write_parquet(
         &out.join("crossings.parquet"),
-        &tables::crossings_batch(&crossings).map_err(arrow_err)?,
+        &tables::crossings_batch(crossings).map_err(arrow_err)?,
     )?;
     let snapshots: Vec<PackingSnapshot> = st
         .snapshots
@@ -300,7 +300,7 @@ pub fn finish(scene: &Scene, f: &Finished<'_>, out: &Path) -> Result<serde_json:
         "particle_steps_per_s": st.particle_steps / st.wall_time.max(1e-9),
         "timing": st.timing.to_json(st.wall_time),
         "simulated_time_s": now,
-        "t_open_s": nan_to_null(st.t_open),
+        "t_open_s": f.window.opened,
         "sampling_window_s": [nan_to_null(t_sample), nan_to_null(t_end)],
         "phases": {
             "fill_stages": st.log.fill,
@@ -312,16 +312,16 @@ pub fn finish(scene: &Scene, f: &Finished<'_>, out: &Path) -> Result<serde_json:
                 "sampling": st.log.wall_sampling_s,
             },
             "discharge_particle_steps_per_s": nan_to_null(if opened {
-                (now - st.t_open) / scene.run.dt * scene.particles.count as f64
+                (now - t_open) / scene.run.dt * scene.particles.count as f64
                     / (st.log.wall_transient_s + st.log.wall_sampling_s)
             } else {
                 f64::NAN
             }),
         },
-        "fill": st.fill_report,
+        "fill": st.fill.report,
         "opened_from": st.from.as_ref().map(|p| p.display().to_string()),
-        "fill_wall_time_s": st.fill_wall_time,
-        "fill_particle_steps": st.fill_particle_steps,
+        "fill_wall_time_s": st.fill.wall_time,
+        "fill_particle_steps": st.fill.particle_steps,
         "crossings_in_window": ws.crossings,
         "upward_crossings_in_window": ws.upward,
         "net_crossings_in_window": ws.net_crossings(),
@@ -355,6 +355,32 @@ pub fn finish(scene: &Scene, f: &Finished<'_>, out: &Path) -> Result<serde_json:
     });
     files::write_json(&out.join("run.json"), &summary)?;
     Ok(summary)
+}
+
+/// The summary of `siloflow fill` (`fill.json`): the report, the stages and the costs.
+pub fn fill_json(
+    scene: &Scene,
+    st: &Study,
+    sim: &Simulation,
+    threads: usize,
+    complete: bool,
+) -> serde_json::Value {
+    json!({
+        "siloflow_version": env!("CARGO_PKG_VERSION"),
+        "build": crate::provenance::build_json(),
+        "complete": complete,
+        "status": st.status.clone().unwrap_or_else(|| if complete { "settled".into() } else { "stopped early (--until); continue with siloflow fill --resume".into() }),
+        "seed": scene.run.seed,
+        "threads": threads,
+        "simulated_time_s": sim.time(),
+        "wall_time_s": st.wall_time,
+        "particle_steps": st.particle_steps,
+        "particle_steps_per_s": st.particle_steps / st.wall_time.max(1e-9),
+        "stages": st.log.fill,
+        "timing": st.timing.to_json(st.wall_time),
+        "report": st.fill.report,
+        "guard": st.guard.to_json(&scene.guard),
+    })
 }
 
 /// The threshold of every steadiness test, in standard errors (docs/physics.md §9).
