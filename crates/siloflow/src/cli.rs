@@ -240,7 +240,7 @@ fn check(path: &std::path::Path, memory: Option<&str>) -> Result<(), RunError> {
 
 /// The scene, output directory and resume flag of `run` or `fill` (`cmd`): a scene file with
 /// --out, or --resume DIR (the scene written there; the output there unless --out says
-/// otherwise); --until, when given, must be a time > 0.
+/// otherwise); --until, when given, must be a time > 0 ([`RunOptions::check`]).
 fn scene_and_out(
     cmd: &str,
     scene: Option<PathBuf>,
@@ -248,13 +248,11 @@ fn scene_and_out(
     resume: Option<PathBuf>,
     until: Option<f64>,
 ) -> Result<(Scene, PathBuf, bool), RunError> {
-    if let Some(t) = until {
-        if !(t.is_finite() && t > 0.0) {
-            return Err(RunError::Input(format!(
-                "invalid --until = {t}: allowed a finite time > 0 s"
-            )));
-        }
+    RunOptions {
+        until,
+        ..RunOptions::new("")
     }
+    .check()?;
     match (scene, resume) {
         (Some(s), None) => {
             let out =

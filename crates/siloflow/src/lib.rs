@@ -9,6 +9,7 @@ pub mod files;
 pub mod guard;
 pub mod lammps;
 pub mod memory;
+mod overrides;
 pub mod provenance;
 pub mod rng;
 pub mod run;

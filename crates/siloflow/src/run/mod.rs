@@ -82,6 +82,22 @@ pub struct RunOptions {
 }
 
 impl RunOptions {
+    /// Checks the options: `until`, when given, is a finite time > 0 s (`--until` on the
+    /// command line); `threads`, when given, is in 1..=1024.
+    pub fn check(&self) -> Result<(), RunError> {
+        if let Some(t) = self.until {
+            if !(t.is_finite() && t > 0.0) {
+                return Err(RunError::Input(format!(
+                    "invalid until = {t} (--until): allowed a finite time > 0 s"
+                )));
+            }
+        }
+        if let Some(t) = self.threads {
+            check_threads(t)?;
+        }
+        Ok(())
+    }
+
     /// Options writing into `out` with the scene's thread count, to the end, without progress bar.
     pub fn new(out: impl Into<PathBuf>) -> Self {
         RunOptions {
@@ -255,6 +271,7 @@ fn start(
     fill_only: bool,
     initial: Option<Vec<ParticleInit>>,
 ) -> Result<serde_json::Value, RunError> {
+    opts.check()?;
     let threads = opts.threads.unwrap_or(scene.run.threads);
     check_threads(threads)?;
     create_out(&opts.out)?;
@@ -308,6 +325,7 @@ pub fn run_from(
     opts: &RunOptions,
     settled: &Path,
 ) -> Result<serde_json::Value, RunError> {
+    opts.check()?;
     let threads = opts.threads.unwrap_or(scene.run.threads);
     check_threads(threads)?;
     let (s, engine) = read_settled(scene, settled)?;
@@ -333,4 +351,29 @@ pub fn open_engine(scene: &Scene, settled: &Path, threads: usize) -> Result<Simu
         threads,
         &engine,
     )?)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `until` must be a finite time > 0 s and `threads` in 1..=1024; the error names the field
+    /// and the allowed range.
+    #[test]
+    fn run_options_are_checked_with_the_field_named() {
+        assert!(RunOptions::new("x").check().is_ok());
+        for bad in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+            let o = RunOptions {
+                until: Some(bad),
+                ..RunOptions::new("x")
+            };
+            let e = o.check().unwrap_err().to_string();
+            assert!(e.contains("invalid until") && e.contains("> 0 s"), "{e}");
+        }
+        let o = RunOptions {
+            threads: Some(0),
+            ..RunOptions::new("x")
+        };
+        assert!(o.check().unwrap_err().to_string().contains("threads = 0"));
+    }
 }
