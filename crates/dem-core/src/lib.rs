@@ -18,6 +18,7 @@
 //! * [`timing`]: where a step's wall time goes.
 
 pub mod contact;
+mod contact_lists;
 pub mod error;
 mod forces;
 mod history;

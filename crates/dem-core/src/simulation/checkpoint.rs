@@ -10,14 +10,14 @@ impl Simulation {
     pub fn state(&self) -> crate::state::EngineState {
         let p = &self.particles;
         let a3 = |v: &Vec<Vec3>| v.iter().map(|x| [x.x, x.y, x.z]).collect::<Vec<_>>();
-        let pairs = if self.friction && !self.pair_hist.is_empty() {
-            history::save_pairs(&self.list, &self.pair_hist, &p.id).to_pairs()
+        let pairs = if self.friction && !self.lists.history.is_empty() {
+            history::save_pairs(&self.lists.pairs, &self.lists.history, &p.id).to_pairs()
         } else {
             Vec::new()
         };
         let mut walls = Vec::new();
         if self.friction {
-            for (w, wl) in self.wall_lists.iter().enumerate() {
+            for (w, wl) in self.lists.walls.iter().enumerate() {
                 for (&pi, h) in wl.particle.iter().zip(&wl.hist) {
                     if *h != Vec3::zeros() {
                         walls.push((w as u32, p.id[pi as usize], [h.x, h.y, h.z]));
@@ -44,11 +44,11 @@ impl Simulation {
             pair_history: pairs,
             wall_history: walls,
             ref_pos: if self.stats.rebuilds > 0 {
-                a3(&self.ref_pos)
+                a3(&self.lists.reference)
             } else {
                 Vec::new()
             },
-            list_valid: self.list_valid,
+            list_valid: self.lists.valid,
             forces_valid: self.forces_valid,
         }
     }
@@ -121,7 +121,7 @@ impl Simulation {
                 )
             })
             .collect();
-        sim.pending_history = Some((
+        sim.lists.pending_history = Some((
             history::SavedHistory::from_pairs(state.pair_history.iter().copied()),
             walls,
         ));
@@ -133,7 +133,7 @@ impl Simulation {
             std::mem::swap(&mut sim.particles.pos, &mut at_build);
             // The counters describe the run that was checkpointed, not this restore's rebuild.
             sim.stats.rebuilds = state.rebuilds;
-            sim.list_valid = state.list_valid;
+            sim.lists.valid = state.list_valid;
         }
         sim.forces_valid = state.forces_valid;
         Ok(sim)

@@ -4,6 +4,23 @@
 
 use super::*;
 
+/// One contact of the current state, for output and diagnostics.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ContactRecord {
+    /// Id of the particle.
+    pub i: u32,
+    /// Id of the partner particle, or the wall's kind code (−1 plane, −2 cylinder, −3 plate).
+    pub j: i64,
+    /// Index of the wall in the scene (for wall contacts).
+    pub wall: Option<usize>,
+    /// Overlap δ, m.
+    pub overlap: f64,
+    /// Normal force on i (positive = repulsive), N.
+    pub fn_mag: f64,
+    /// Magnitude of the tangential force, N.
+    pub ft_mag: f64,
+}
+
 /// A non-finite quantity of one particle.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct NonFiniteValue {
@@ -127,10 +144,10 @@ impl Simulation {
             elastic += contact::normal::energy(&self.law, delta);
             worst = worst.max(delta / r);
         };
-        if self.list_valid {
-            for (i, slots) in self.list.rows() {
+        if self.lists.valid {
+            for (i, slots) in self.lists.pairs.rows() {
                 for s in slots {
-                    let j = self.list.j[s] as usize;
+                    let j = self.lists.pairs.j[s] as usize;
                     let rs = p.radius[i] + p.radius[j];
                     let d2 = (p.pos[i] - p.pos[j]).norm_squared();
                     if d2 < rs * rs {
@@ -138,7 +155,7 @@ impl Simulation {
                     }
                 }
             }
-            for (wall, wl) in self.cfg.walls.iter().zip(&self.wall_lists) {
+            for (wall, wl) in self.cfg.walls.iter().zip(&self.lists.walls) {
                 for (e, &pi) in wl.particle.iter().enumerate() {
                     let i = pi as usize;
                     let side = wl.side.get(e).copied().unwrap_or(0);
@@ -159,9 +176,10 @@ impl Simulation {
         energy.elastic_normal = elastic;
         if self.friction {
             energy.elastic_tangential = self
-                .pair_hist
+                .lists
+                .history
                 .iter()
-                .chain(self.wall_lists.iter().flat_map(|wl| wl.hist.iter()))
+                .chain(self.lists.walls.iter().flat_map(|wl| wl.hist.iter()))
                 .map(|h| contact::tangential::energy(&self.law, h))
                 .sum();
         }
@@ -181,7 +199,7 @@ impl Simulation {
     pub fn contacts(&self) -> Vec<ContactRecord> {
         let p = &self.particles;
         let mut out = Vec::new();
-        if !(self.list_valid && self.forces_valid) {
+        if !(self.lists.valid && self.forces_valid) {
             return out;
         }
         let split = |f: &Vec3, n: &Vec3| {
@@ -189,9 +207,9 @@ impl Simulation {
             (fn_mag, (f - n * fn_mag).norm())
         };
         let slot_force = self.scratch.slot_force();
-        for (i, slots) in self.list.rows() {
+        for (i, slots) in self.lists.pairs.rows() {
             for s in slots {
-                let j = self.list.j[s] as usize;
+                let j = self.lists.pairs.j[s] as usize;
                 let d = p.pos[i] - p.pos[j];
                 let rs = p.radius[i] + p.radius[j];
                 let dist = d.norm();
@@ -210,7 +228,7 @@ impl Simulation {
                 });
             }
         }
-        for (w, (wall, wl)) in self.cfg.walls.iter().zip(&self.wall_lists).enumerate() {
+        for (w, (wall, wl)) in self.cfg.walls.iter().zip(&self.lists.walls).enumerate() {
             for (e, &pi) in wl.particle.iter().enumerate() {
                 let i = pi as usize;
                 let side = wl.side.get(e).copied().unwrap_or(0);
@@ -301,18 +319,19 @@ impl Simulation {
             + b(&p.inv_inertia)
             + b(&p.orientation)
             + p.len() * 4;
-        let l = &self.list;
+        let l = &self.lists.pairs;
         let list = b(&l.start)
             + b(&l.j)
             + b(&l.row)
             + b(&l.t_start)
             + b(&l.t_slot)
             + b(&l.t_col)
-            + self.pair_gamma.bytes()
-            + b(&self.pair_hist)
-            + b(&self.ref_pos);
+            + self.lists.gamma.bytes()
+            + b(&self.lists.history)
+            + b(&self.lists.reference);
         let walls: usize = self
-            .wall_lists
+            .lists
+            .walls
             .iter()
             .map(|w| {
                 b(&w.particle)

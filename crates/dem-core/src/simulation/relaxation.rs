@@ -130,7 +130,7 @@ impl Simulation {
             .map(|(a, b)| (a - b).norm())
             .fold(0.0, f64::max);
         if iterations > 0 {
-            self.list_valid = false;
+            self.lists.valid = false;
             self.forces_valid = false;
         }
         Ok(RelaxReport {
