@@ -734,6 +734,11 @@ impl Scene {
         m
     }
 
+    /// The mass of one sphere of the scene's material and radius, kg.
+    pub fn sphere_mass(&self) -> f64 {
+        self.material.material().sphere_mass(self.particles.radius)
+    }
+
     /// Gravity vector, m/s².
     pub fn gravity(&self) -> Vec3 {
         Vec3::new(self.gravity[0], self.gravity[1], self.gravity[2])

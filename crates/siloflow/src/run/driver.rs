@@ -166,8 +166,11 @@ impl<'a> Driver<'a> {
     /// Energy scale of the guard: lifting every sphere by one diameter, J.
     fn energy_scale(&self) -> f64 {
         let s = self.scene;
-        let mass = s.material.material().sphere_mass(s.particles.radius);
-        s.particles.count as f64 * mass * s.gravity().norm().max(1e-300) * 2.0 * s.particles.radius
+        s.particles.count as f64
+            * s.sphere_mass()
+            * s.gravity().norm().max(1e-300)
+            * 2.0
+            * s.particles.radius
     }
 
     /// The run-time guard's check after a chunk: warnings are logged, a stop ends the run.

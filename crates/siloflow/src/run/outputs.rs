@@ -68,13 +68,14 @@ impl Driver<'_> {
 
     /// A checkpoint of this moment; its totals include this segment so far.
     pub(super) fn write_checkpoint(&mut self) -> Result<(), RunError> {
-        let mut st = self.study.clone();
-        st.timing.add_engine(&self.sim.timings(), &self.engine_mark);
-        st.wall_time += self.t_wall.elapsed().as_secs_f64();
-        st.particle_steps += self.segment_steps() as f64 * self.scene.particles.count as f64;
-        st.last_checkpoint = Some(self.sim.time());
-        self.study.last_checkpoint = st.last_checkpoint;
-        let record = CheckpointRecord::of(&self.phase, &st);
+        self.study.last_checkpoint = Some(self.sim.time());
+        let mut record = CheckpointRecord::of(&self.phase, &self.study);
+        record.add_segment(
+            &self.sim.timings(),
+            &self.engine_mark,
+            self.t_wall.elapsed().as_secs_f64(),
+            self.segment_steps() as f64 * self.scene.particles.count as f64,
+        );
         checkpoint::write(&self.opts.out.join(CHECKPOINT), &record, &self.sim.state())?;
         self.checkpoint_timer.reset();
         Ok(())

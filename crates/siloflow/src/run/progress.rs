@@ -66,10 +66,7 @@ impl Driver<'_> {
         b.set_position((1000.0 * now / total.min(until)).min(1000.0) as u64);
         let rate = self.segment_steps() as f64 * scene.particles.count as f64
             / self.t_wall.elapsed().as_secs_f64().max(1e-9);
-        let mass = scene
-            .material
-            .material()
-            .sphere_mass(scene.particles.radius);
+        let mass = scene.sphere_mass();
         let w = match opened {
             Some(t) if now > t => {
                 let net: i64 = self

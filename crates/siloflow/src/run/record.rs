@@ -148,42 +148,79 @@ pub(super) struct CheckpointRecord {
     net_crossings: bool,
 }
 
+/// A phase's clock in the record's fields.
+struct Clock {
+    tag: PhaseTag,
+    stage_start: f64,
+    fill_now: Option<FillStage>,
+    t_open: Option<f64>,
+    t_sample: Option<f64>,
+    t_stop: Option<f64>,
+    next_check: f64,
+    next_snapshot: f64,
+    next_fine: f64,
+}
+
+impl Clock {
+    /// Every field a filler: 0 s, null for a time not reached, `f64::MAX` for an event never due.
+    fn filler(tag: PhaseTag) -> Self {
+        Clock {
+            tag,
+            stage_start: 0.0,
+            fill_now: None,
+            t_open: None,
+            t_sample: None,
+            t_stop: None,
+            next_check: f64::MAX,
+            next_snapshot: f64::MAX,
+            next_fine: f64::MAX,
+        }
+    }
+}
+
 impl CheckpointRecord {
     /// The record of `phase` and `study`.
     pub fn of(phase: &Phase, study: &Study) -> Self {
         let max = f64::MAX;
-        let (tag, stage_start, fill_now, t_open, t_sample, t_stop) = match phase {
-            Phase::Fill(f) => (
-                PhaseTag::Fill { stage: f.stage },
-                f.start,
-                f.ramp_now,
-                None,
-                None,
-                None,
-            ),
-            Phase::Transient(t) => (PhaseTag::Transient, 0.0, None, Some(t.opened), None, None),
-            Phase::Sampling(s) => (
-                PhaseTag::Sampling,
-                0.0,
-                None,
-                Some(s.opened),
-                Some(s.start),
-                None,
-            ),
-            Phase::Done(e) => (
-                PhaseTag::Done,
-                0.0,
-                None,
-                e.opened,
-                e.sampled_from,
-                e.stopped,
-            ),
+        // Each phase's clock; the fields a phase does not use hold their fillers.
+        let c = match phase {
+            Phase::Fill(f) => Clock {
+                tag: PhaseTag::Fill { stage: f.stage },
+                stage_start: f.start,
+                fill_now: f.ramp_now,
+                ..Clock::filler(PhaseTag::Fill { stage: f.stage })
+            },
+            Phase::Transient(t) => Clock {
+                t_open: Some(t.opened),
+                next_check: t.next_check,
+                ..Clock::filler(PhaseTag::Transient)
+            },
+            Phase::Sampling(s) => Clock {
+                t_open: Some(s.opened),
+                t_sample: Some(s.start),
+                next_check: s.next_check,
+                next_snapshot: s.next_snapshot,
+                next_fine: s.next_fine.unwrap_or(max),
+                ..Clock::filler(PhaseTag::Sampling)
+            },
+            Phase::Done(e) => Clock {
+                t_open: e.opened,
+                t_sample: e.sampled_from,
+                t_stop: e.stopped,
+                ..Clock::filler(PhaseTag::Done)
+            },
         };
-        let (next_check, next_snapshot, next_fine) = match phase {
-            Phase::Transient(t) => (t.next_check, max, max),
-            Phase::Sampling(s) => (s.next_check, s.next_snapshot, s.next_fine.unwrap_or(max)),
-            Phase::Fill(_) | Phase::Done(_) => (max, max, max),
-        };
+        let Clock {
+            tag,
+            stage_start,
+            fill_now,
+            t_open,
+            t_sample,
+            t_stop,
+            next_check,
+            next_snapshot,
+            next_fine,
+        } = c;
         let s = study;
         CheckpointRecord {
             phase: tag,
@@ -218,6 +255,20 @@ impl CheckpointRecord {
             from: s.from.clone(),
             net_crossings: s.net_crossings,
         }
+    }
+
+    /// Adds the part of the running segment that the study's totals do not hold yet: the
+    /// engine's stage times since `mark`, `wall_s` of wall time and `particle_steps`.
+    pub fn add_segment(
+        &mut self,
+        engine: &dem_core::StepTimings,
+        mark: &dem_core::StepTimings,
+        wall_s: f64,
+        particle_steps: f64,
+    ) {
+        self.timing.add_engine(engine, mark);
+        self.wall_time += wall_s;
+        self.particle_steps += particle_steps;
     }
 
     /// The phase and the study this record holds; refused (naming the missing field) when its

@@ -153,8 +153,7 @@ pub struct Finished<'a> {
 /// Analyses the sampling window, writes the tables and `run.json`, and returns the summary.
 pub fn finish(scene: &Scene, f: &Finished<'_>, out: &Path) -> Result<serde_json::Value, RunError> {
     let (st, sim, threads, complete) = (f.study, f.sim, f.threads, f.complete);
-    let radius = scene.particles.radius;
-    let mass = scene.material.material().sphere_mass(radius);
+    let mass = scene.sphere_mass();
     let now = sim.time();
     let crossings = &st.crossings;
     let opened = f.window.opened.is_some();

@@ -47,10 +47,7 @@ impl WindowScene {
     /// The scene's values.
     pub fn of(scene: &Scene) -> Self {
         WindowScene {
-            mass: scene
-                .material
-                .material()
-                .sphere_mass(scene.particles.radius),
+            mass: scene.sphere_mass(),
             density: scene.material.density,
             outlet_radius: scene.outlet.radius,
             radial_bins: scene.sampling.radial_bins,

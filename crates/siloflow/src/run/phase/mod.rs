@@ -203,9 +203,6 @@ impl Advance<'_> {
 
     /// The sphere mass, kg.
     pub fn mass(&self) -> f64 {
-        self.scene
-            .material
-            .material()
-            .sphere_mass(self.scene.particles.radius)
+        self.scene.sphere_mass()
     }
 }
