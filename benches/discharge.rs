@@ -115,11 +115,11 @@ fn main() {
             run::run_from(&scene, &opts, &dir)
         }
         .unwrap_or_else(|e| panic!("{e}"));
-        let rate = v["particle_steps_per_s"].as_f64().unwrap();
+        let rate = v.particle_steps_per_s;
         let (t0, r0) = *base.get_or_insert((t, rate));
         let eff = (rate / r0) / (t as f64 / t0 as f64);
-        let f = &v["timing"]["fraction_of_wall"];
-        let p = |k: &str| 100.0 * f[k].as_f64().unwrap_or(f64::NAN);
+        let f = &v.timing.fraction_of_wall;
+        let p = |k: &str| 100.0 * f.get(k).copied().unwrap_or(f64::NAN);
         println!(
             "| {t} | {rate:.3e} | {eff:.2} | {:.0} | {:.0} | {:.0} | {:.0} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {} / {} |",
             p("pairs"),
@@ -132,8 +132,8 @@ fn main() {
             p("guard"),
             p("output"),
             p("other"),
-            v["timing"]["relocations_in_place"],
-            v["timing"]["relocations_rebuilt"],
+            v.timing.relocations_in_place,
+            v.timing.relocations_rebuilt,
         );
         if !resuming {
             let mut sim = run::open_engine(&scene, &dir, t).unwrap_or_else(|e| panic!("{e}"));

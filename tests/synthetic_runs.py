@@ -153,31 +153,86 @@ def make_run(
         },
     )
     w_se = truth.w_rel_se * W
-    summary = {
-        "complete": complete,
-        "status": "finished" if complete else "running",
-        "sampling_window_s": [t0, t1],
-        "scene": {
-            "gravity": [0.0, 0.0, -G],
-            "material": {"density": RHO},
-            "outlet": {"radius": R},
-            "particles": {"radius": R_P, "count": 1000},
-            "sampling": {"radial_bins": nb},
-        },
-        "results": {
-            "w_kg_s": W + w_se * rng.standard_normal(),
-            "w_se_kg_s": w_se,
-            "w_from_profiles_kg_s": W,
-            "w_from_profiles_se_kg_s": w_se,
-            "v0_m_s": -v0,
-            "v0_se_m_s": 0.01 * v0,
-            "phi0": float(phi_true[0]),
-            "phi0_se": 0.01,
-            "sqrt_2gR_m_s": math.sqrt(2 * G * R),
-        },
+    results = {
+        "w_kg_s": W + w_se * rng.standard_normal(),
+        "w_se_kg_s": w_se,
+        "w_from_profiles_kg_s": W,
+        "w_from_profiles_se_kg_s": w_se,
+        "v0_m_s": -v0,
+        "v0_se_m_s": 0.01 * v0,
+        "phi0": float(phi_true[0]),
+        "phi0_se": 0.01,
+        "sqrt_2gR_m_s": math.sqrt(2 * G * R),
     }
+    scene = {
+        "gravity": [0.0, 0.0, -G],
+        "material": {"density": RHO},
+        "outlet": {"radius": R},
+        "particles": {"radius": R_P, "count": 1000},
+        "sampling": {"radial_bins": nb},
+    }
+    summary = run_json(scene, results, (t0, t1), complete=complete)
     (out / "run.json").write_text(json.dumps(summary, indent=1))
     return out
+
+
+def run_json(scene: dict, results: dict, window: tuple[float, float], *, complete: bool = True) -> dict:
+    """A ``run.json`` of the current format with ``scene``, ``results`` (the other results
+    null) and ``window``, and placeholder costs: what the engine writes, minus the physics."""
+    all_results = {k: None for k in RESULT_KEYS}
+    all_results.update(upward_crossings=0, packing_snapshots=0)
+    all_results.update(results)
+    return {
+        "format": 2,
+        "siloflow_version": "0.1.0",
+        "build": {"version": "0.1.0", "commit": "unknown", "code_modified": None},
+        "complete": complete,
+        "status": "finished" if complete else "stopped_early",
+        "status_detail": None if complete else "continue with --resume",
+        "scene": scene,
+        "seed": 0,
+        "threads": 1,
+        "wall_time_s": 1.0,
+        "particle_steps": 1.0,
+        "particle_steps_per_s": 1.0,
+        "timing": {"seconds": {}, "fraction_of_wall": {}, "relocations_in_place": 0, "relocations_rebuilt": 0},
+        "simulated_time_s": window[1],
+        "t_open_s": 0.0,
+        "sampling_window_s": list(window),
+        "phases": {
+            "fill_stages": [],
+            "transient_ended_by": None,
+            "sampling_ended_by": None,
+            "wall_time_s": {"fill": 0.0, "transient": 0.5, "sampling": 0.5},
+            "discharge_particle_steps_per_s": None,
+        },
+        "fill": None,
+        "opened_from": None,
+        "fill_wall_time_s": 0.0,
+        "fill_particle_steps": 0.0,
+        "crossings_in_window": 0,
+        "upward_crossings_in_window": 0,
+        "net_crossings_in_window": 0,
+        "reinsertions": 0,
+        "particles_at_end": scene["particles"]["count"],
+        "distinct_ids_at_end": scene["particles"]["count"],
+        "results": all_results,
+        "steadiness": None,
+        "error_budget": None,
+        "guard": None,
+        "energy_at_end": None,
+    }
+
+
+#: The keys of ``run.json``'s ``results``.
+RESULT_KEYS = (
+    "w_kg_s w_se_kg_s w_down_only_kg_s upward_crossings w_block_length_s w_from_profiles_kg_s "
+    "w_from_profiles_se_kg_s w_from_profiles_paper_prism_kg_s w_from_profiles_paper_prism_se_kg_s "
+    "w_from_profiles_centred_prism_kg_s w_from_profiles_centred_prism_se_kg_s flux_decomposition "
+    "profile_se v0_m_s v0_se_m_s v0_source v0_pooled_m_s v0_pooled_se_m_s v0_pooled_r_max_m "
+    "v0_shape_factor v0_nu_v v0_nu_v_source v0_nu_v_fit_chi2_dof phi0 phi0_se packing_snapshots "
+    "sqrt_2gR_m_s v0_over_sqrt_2gR v0_within_10pct_of_sqrt_2gR beverloo_w_kg_s steady_state"
+).split()
 
 
 def make_sweep(base: Path, ks: tuple[int, ...] = (7, 9, 11, 13), **kw) -> list[Path]:

@@ -424,20 +424,27 @@ def test_load_run_and_sweep_table(tmp_path):
     assert (v["v"] > 0).all() and "phi" in phi.columns
 
 
-def test_load_run_errors(tmp_path):
+def test_run_errors(tmp_path):
     with pytest.raises(ValueError, match="not a run directory"):
-        A.load_run(tmp_path / "nope")
+        A.Run(tmp_path / "nope")
     with pytest.raises(ValueError, match="no run.json"):
-        A.load_run(tmp_path)
+        A.Run(tmp_path)
     d = make_run(tmp_path / "inc", 7 * R_P, complete=False)
-    assert not A.load_run(d).complete
+    assert not A.Run(d).complete
     with pytest.raises(ValueError, match=r"inc: run is not complete"):
-        A.load_run(d, require_complete=True)
+        A.Run(d, require_complete=True)
     js = json.loads((d / "run.json").read_text())
     del js["scene"]["outlet"]
     (d / "run.json").write_text(json.dumps(js))
     with pytest.raises(ValueError, match="scene.outlet.radius"):
-        A.load_run(d)
+        A.Run(d)
+
+
+def test_the_old_ways_to_open_a_run_still_open_it_and_warn(tmp_path):
+    d = make_run(tmp_path / "r", 7 * R_P)
+    for open_ in (A.load_run, A.read_run, A.Run.open):
+        with pytest.warns(DeprecationWarning, match="use Run"):
+            assert open_(d).summary == A.Run(d).summary
 
 
 def test_analyze_synthetic_sweep_recovers_the_paper_scalings(tmp_path):
@@ -463,7 +470,7 @@ def test_a_runs_profiles_carry_the_engines_batch_means_errors(micro_run):
     """The fits read v(r) and φ(r) through ``Run.velocity_profile``/``packing_profile``: with the
     run's own bins their SEs are the engine's batch means over time (``profiles.parquet``), the
     means the engine's too; other bins keep the independent-sample s/√n."""
-    run = A.load_run(micro_run.out)
+    run = A.Run(micro_run.out)
     v_eng, phi_eng = A.split_profiles(run.profiles())
     v = run.velocity_profile()
     np.testing.assert_array_equal(v["v_se"].to_numpy(), v_eng["v_se"].to_numpy())

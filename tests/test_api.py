@@ -42,10 +42,11 @@ def test_documented_snippet_runs_as_written(tmp_path, monkeypatch):
     silo = sf.Silo.from_toml(SCENES / "tiny_R04.toml").replace(MICRO)
     run = silo.run(until=0.3, progress=True, out="out/")
     assert (tmp_path / "out" / "checkpoint.bin").is_file()
-    assert not run.complete and "resume" in run.summary["status"]
+    assert not run.complete and run.summary.status is sf.RunStatus.STOPPED_EARLY
+    assert "resume" in run.summary.status_detail and run.summary.status.resumable
     for t in (run.crossings(), run.packing(), run.flow(), run.profiles()):
         assert isinstance(t, pa.Table)
-    assert isinstance(run.summary, dict)
+    assert isinstance(run.summary, sf.RunSummary)
 
 
 def test_wall_contacts_report_the_wall_codes():
@@ -81,7 +82,7 @@ def test_orientations_are_output_only_when_tracked():
 
 def test_silo_run_writes_every_table_and_a_summary(micro_run):
     run = micro_run
-    assert run.complete and run.summary["status"] == "finished"
+    assert run.complete and run.summary.status == "finished" and run.summary.finished
     for name in ("crossings", "packing", "flow", "profiles"):
         assert (run.out / f"{name}.parquet").is_file()
     cr = run.crossings()
@@ -90,14 +91,20 @@ def test_silo_run_writes_every_table_and_a_summary(micro_run):
     assert (vz < 0).all()
     r = run.results
     # W from counting crossings in the window is m · N / T.
-    t0, t1 = run.summary["sampling_window_s"]
+    t0, t1 = run.window
     t = cr.column("time").to_numpy()
     n = int(((t >= t0) & (t < t1)).sum())
     m = sf.Material.paper().sphere_mass(1 / 64)
     assert r["w_kg_s"] == pytest.approx(m * n / (t1 - t0), rel=0.02)
+    # The file is the summary: every key of it, and nothing else, typed.
     on_disk = json.loads((run.out / "run.json").read_text())
-    assert on_disk == run.summary
-    assert sf.Run.open(run.out).summary == run.summary
+    assert on_disk == run.summary.raw
+    assert on_disk["format"] == sf.summary.FORMAT
+    assert sf.Run(run.out).summary == run.summary
+    assert run.summary.results.w_kg_s == r["w_kg_s"]
+    # Read as the dict it used to be: the same values, with a warning.
+    with pytest.warns(DeprecationWarning, match="use its attributes"):
+        assert run.summary["status"] == "finished"
 
 
 def test_until_then_resume_finishes_with_the_same_crossings(micro_silo, micro_run, tmp_path):

@@ -119,7 +119,7 @@ def test_a_shorter_run_is_the_window_of_the_longer_one(micro_study, micro_run):
     # to its end, so its results are the reference's tables restricted to the shorter window.
     _, out = micro_study
     short = window_results(micro_run.out)
-    assert micro_run.summary["scene"]["discharge"]["duration"] == pytest.approx(0.4)
+    assert micro_run.summary.scene["discharge"]["duration"] == pytest.approx(0.4)
     nested = window_results(out / "runs" / "reference", short.t0, short.t1)
     assert nested.scalars() == short.scalars()
 

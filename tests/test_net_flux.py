@@ -122,7 +122,7 @@ def test_window_results_and_profiles_are_net(tmp_path):
     # W from the crossings when run.json has none: net, with the Poisson SE of down + up.
     summary["results"].pop("w_kg_s")
     (run / "run.json").write_text(json.dumps(summary))
-    loaded = A.load_run(run)
+    loaded = A.Run(run)
     w = _run_w(loaded)
     t0, t1 = window
     inw = more.filter((pl.col("time") >= t0) & (pl.col("time") < t1))

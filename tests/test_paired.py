@@ -62,7 +62,7 @@ def test_a_run_paired_with_itself_differs_by_nothing(micro_run):
     assert (df["diff"] == 0.0).all() and (df["bound_95"] == 0.0).all()
     costs = pr.paired_costs(pairs)
     assert costs["discharge_wall_ratio"].to_list() == [1.0, 1.0]
-    assert costs["particle_steps"][0] == run.summary["particle_steps"]
+    assert costs["particle_steps"][0] == run.summary.particle_steps
 
 
 def test_no_common_seed_is_an_error(micro_run):

@@ -166,7 +166,18 @@ def _add_prisms_and_decomposition(run_dir, paper, centred, terms):
     r = doc["results"]
     r["w_from_profiles_paper_prism_kg_s"], r["w_from_profiles_paper_prism_se_kg_s"] = paper
     r["w_from_profiles_centred_prism_kg_s"], r["w_from_profiles_centred_prism_se_kg_s"] = centred
-    r["flux_decomposition"] = {k: {"kg_s": v, "se_kg_s": se} for k, (v, se) in terms.items()}
+    r["flux_decomposition"] = (
+        {
+            **{k: {"kg_s": v, "se_kg_s": se} for k, (v, se) in terms.items()},
+            "covariance_per_bin": [],
+            "phi_plane_per_bin": [],
+            "intervals": 20,
+            "batches": 10,
+            "interval_s": 0.01,
+        }
+        if terms
+        else None
+    )
     path.write_text(json.dumps(doc))
 
 

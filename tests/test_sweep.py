@@ -147,7 +147,7 @@ def test_a_worker_killed_after_a_checkpoint_is_retried_and_resumes(scenes, micro
     run_dir = root / "runs" / "scene=micro" / "seed=1"
     task = json.loads((run_dir / "task.json").read_text())
     d = micro_silo.scene["discharge"]
-    t_open = micro_run.summary["t_open_s"]
+    t_open = micro_run.summary.t_open_s
     # The retry continued from the checkpoint the killed attempt wrote halfway through.
     assert task["resumed_at_s"] == [pytest.approx(t_open + 0.5 * (d["transient"] + d["duration"]), abs=1e-9)]
     a = _read(_part(root, "crossings", "micro", 1))

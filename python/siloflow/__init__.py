@@ -7,7 +7,8 @@ layer:
   cylinders, plates with a hole, explicit particles), e.g. single-contact experiments;
 * :class:`Silo`, :class:`Settled` and :class:`Run` for the paper's study from the same TOML
   scenes as the ``siloflow run`` command (:class:`Run` is also the run directory that
-  :mod:`siloflow.analysis` reads);
+  :mod:`siloflow.analysis` reads); their ``run.json`` and ``fill.json`` are typed
+  (:mod:`siloflow.summary`: :class:`RunSummary`, :class:`FillSummary`, :class:`RunStatus`);
 * :mod:`siloflow.analysis` (profiles, collapses and fits with polars) and :mod:`siloflow.plots`
   (the paper's figures), and ``siloflow report`` on top of them;
 * :mod:`siloflow.converge`: error against run time over a ladder of cheaper settings
@@ -24,18 +25,22 @@ from __future__ import annotations
 
 # siloflow.converge is the convergence study's package; it can be called like its function,
 # ``siloflow.converge(scene, out, ...)``. contact_study is its single-contact study.
-from siloflow import converge
+from siloflow import converge, summary
 from siloflow._core import Material, Scene, __version__, contact_time, schemas
 from siloflow.converge import contact_study
 from siloflow.silo import Run, Settled, Silo
 from siloflow.simulation import Simulation
+from siloflow.summary import FillSummary, RunStatus, RunSummary
 
 # Sweeps on Dask (``siloflow sweep``): ``siloflow.sweep(scenes, out, seeds=..., workers=...)``.
 from siloflow.sweep import sweep  # noqa: E402
 
 __all__ = [
+    "FillSummary",
     "Material",
     "Run",
+    "RunStatus",
+    "RunSummary",
     "Scene",
     "Settled",
     "Silo",
@@ -45,5 +50,6 @@ __all__ = [
     "contact_time",
     "converge",
     "schemas",
+    "summary",
     "sweep",
 ]

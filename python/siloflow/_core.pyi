@@ -7,6 +7,7 @@ import pyarrow as pa
 __all__ = [
     "BLOCKING_BASE_BLOCKS",
     "BLOCKING_MIN_BLOCKS",
+    "SUMMARY_FORMAT",
     "Material",
     "Scene",
     "Silo",
@@ -15,6 +16,7 @@ __all__ = [
     "blocking_analysis",
     "cli",
     "contact_time",
+    "read_summary",
     "schemas",
     "snapshot_profile",
     "velocity_profile",
@@ -26,6 +28,11 @@ __version__: str
 BLOCKING_BASE_BLOCKS: int
 #: W's blocking analysis: blocks at its coarsest level.
 BLOCKING_MIN_BLOCKS: int
+#: The format of the run.json and fill.json this siloflow writes.
+SUMMARY_FORMAT: int
+
+def read_summary(path: str, fill: bool = False) -> str:
+    """run.json (fill.json with ``fill``) of any format as JSON of the current format."""
 
 @final
 class Material:

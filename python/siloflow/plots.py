@@ -40,7 +40,7 @@ def as_analysis(runs: RunsLike) -> an.Analysis:
     items = list(runs)
     if not items:
         raise ValueError("no runs to plot")
-    loaded = [r if isinstance(r, an.Run) else an.load_run(r) for r in items]
+    loaded = [r if isinstance(r, an.Run) else an.Run(r) for r in items]
     return an.analyze(loaded)
 
 

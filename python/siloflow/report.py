@@ -120,7 +120,7 @@ def _load_sweep(root: Path) -> tuple[list[an.Run], list[str]]:
     runs, groups = [], []
     for r in ok.iter_rows(named=True):
         d = root / "runs" / f"scene={r['scene']}" / f"seed={r['seed']}"
-        run = an.load_run(d, require_complete=True)
+        run = an.Run(d, require_complete=True)
         for name in ("crossings", "packing"):
             if getattr(run, name) is None:
                 raise ValueError(f"{d}: {name}.parquet is missing")
@@ -141,7 +141,7 @@ def _load(dirs: Sequence[str | Path]) -> tuple[list[an.Run], list[str] | None]:
         p = Path(d)
         if not p.is_dir():
             raise ValueError(f"{p}: no such run directory")
-        run = an.load_run(p, require_complete=True)
+        run = an.Run(p, require_complete=True)
         for name in ("crossings", "packing"):
             if not run.has(name):
                 raise ValueError(f"{p}: {name}.parquet is missing")

@@ -16,6 +16,7 @@ import pyarrow.parquet as pq
 from siloflow import _core
 from siloflow._typing import PathLike
 from siloflow.analysis.run import Run
+from siloflow.summary import FillSummary, read_fill_summary
 
 __all__ = ["Run", "Settled", "Silo"]
 
@@ -28,18 +29,19 @@ class Settled:
         path = self.out / "fill.json"
         if not path.is_file():
             raise ValueError(f"invalid settled-state directory {self.out}: no fill.json")
-        self.summary: dict[str, Any] = json.loads(path.read_text())
+        #: ``fill.json``, typed.
+        self.summary: FillSummary = read_fill_summary(path)
 
     @property
     def complete(self) -> bool:
         """True when the column settled (False for a fill stopped early)."""
-        return bool(self.summary.get("complete", False))
+        return self.summary.complete
 
     @property
     def report(self) -> dict[str, Any]:
-        """The packing check: column top, bulk φ, coordination, largest overlap, plate pressure
-        against Janssen's."""
-        report: dict[str, Any] = self.summary.get("report", {})
+        """The packing check as written, keyed by name (``summary.report`` has it typed): column
+        top, bulk φ, coordination, largest overlap, plate pressure against Janssen's."""
+        report: dict[str, Any] = self.summary.raw.get("report") or {}
         return report
 
     def particles(self) -> pa.Table:
@@ -50,7 +52,7 @@ class Settled:
         return os.fspath(self.out)
 
     def __repr__(self) -> str:
-        return f"Settled({str(self.out)!r}, status={self.summary.get('status')!r})"
+        return f"Settled({str(self.out)!r}, status={self.summary.status.value!r})"
 
 
 class Silo:

@@ -178,7 +178,7 @@ def fill_task(root: str, task: Task, threads: Optional[int]) -> dict[str, Any]:
             shutil.rmtree(d)
         settled = silo.fill(out=d, threads=_threads(threads), resume=resume)
         if not settled.complete:
-            return {"dir": str(d), "error": f"fill: {settled.summary.get('status')}"}
+            return {"dir": str(d), "error": f"fill: {settled.summary.status_sentence}"}
         return {"dir": str(d), "error": None}
     except Exception as e:  # a failing fill fails its runs, not the sweep
         return {"dir": str(d), "error": "fill: " + " ".join(str(e).split())}
@@ -277,7 +277,7 @@ def run_task(root: str, task: Task, fill: Optional[dict[str, Any]], threads: Opt
                 # Note the checkpoint this attempt continues from (the stopped run's run.json
                 # gives its time when it wrote one).
                 try:
-                    t_ckpt = Run(run_dir).summary.get("simulated_time_s")
+                    t_ckpt = Run(run_dir).summary.simulated_time_s
                 except ValueError:
                     t_ckpt = None
                 assert t is not None  # resume needs the task file
@@ -292,12 +292,11 @@ def run_task(root: str, task: Task, fill: Optional[dict[str, Any]], threads: Opt
             reason += " (" + traceback.format_exc(limit=1).strip().splitlines()[-1] + ")"
         return failed(reason, run_dir if run_dir.exists() else None)
     _publish(rootp, task, run_dir)
-    status = str(done.summary.get("status", ""))
-    ok = done.complete and status == "finished"
+    ok = done.summary.finished
     return {
         **out,
         "status": "finished" if ok else "failed",
-        "reason": None if ok else status,
+        "reason": None if ok else done.summary.status_sentence,
         "run_dir": str(run_dir),
         "task_wall_s": time.perf_counter() - t0,
     }
@@ -322,12 +321,12 @@ def runs_frame(results: Iterable[dict[str, Any]]) -> pl.DataFrame:
         extra: dict[str, Any] = {"wall_time_s": None, "fill_wall_time_s": None, "particle_steps_per_s": None}
         if r.get("run_dir") is not None and (Path(r["run_dir"]) / "run.json").is_file():
             try:
-                run = an.load_run(r["run_dir"])
+                run = an.Run(r["run_dir"])
                 s = run.summary
                 extra = {
-                    "wall_time_s": s.get("wall_time_s"),
-                    "fill_wall_time_s": s.get("fill_wall_time_s"),
-                    "particle_steps_per_s": s.get("particle_steps_per_s"),
+                    "wall_time_s": s.wall_time_s,
+                    "fill_wall_time_s": s.fill_wall_time_s,
+                    "particle_steps_per_s": s.particle_steps_per_s,
                 }
                 if r["status"] == "finished":
                     row = an.sweep_row(run)

@@ -12,7 +12,8 @@
 //!
 //! One file per class: `material.rs` (`Material`), `scene.rs` (`Scene`), `simulation.rs`
 //! (`Simulation`), `silo.rs` (`Silo` and the command line); `analysis.rs` holds the functions over
-//! a run's tables, `convert.rs` the checks and conversions at the boundary.
+//! a run's tables, `convert.rs` the checks and conversions at the boundary, `summary.rs` the reader of `run.json`
+//! and `fill.json`.
 
 mod analysis;
 mod convert;
@@ -20,6 +21,7 @@ mod material;
 mod scene;
 mod silo;
 mod simulation;
+mod summary;
 
 use analysis::{blocking_analysis, schemas, snapshot_profile, velocity_profile, window_results};
 use material::{contact_time, PyMaterial};
@@ -27,12 +29,14 @@ use pyo3::prelude::*;
 use scene::PyScene;
 use silo::{cli, PySilo};
 use simulation::PySimulation;
+use summary::{read_summary, SUMMARY_FORMAT};
 
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("BLOCKING_BASE_BLOCKS", dem_sampling::BLOCKING_BASE_BLOCKS)?;
     m.add("BLOCKING_MIN_BLOCKS", dem_sampling::BLOCKING_MIN_BLOCKS)?;
+    m.add("SUMMARY_FORMAT", SUMMARY_FORMAT)?;
     m.add_class::<PyMaterial>()?;
     m.add_class::<PyScene>()?;
     m.add_class::<PySimulation>()?;
@@ -44,5 +48,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(blocking_analysis, m)?)?;
     m.add_function(wrap_pyfunction!(velocity_profile, m)?)?;
     m.add_function(wrap_pyfunction!(snapshot_profile, m)?)?;
+    m.add_function(wrap_pyfunction!(read_summary, m)?)?;
     Ok(())
 }

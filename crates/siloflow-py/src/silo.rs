@@ -116,9 +116,9 @@ impl PySilo {
             ));
         }
         let r = run_interruptible(py, flag, move || match (&settled, fill_only) {
-            (Some(dir), _) => siloflow::run::run_from(&scene, &opts, dir),
-            (None, true) => siloflow::run::fill(&scene, &opts, resume),
-            (None, false) => siloflow::run::run(&scene, &opts, resume),
+            (Some(dir), _) => siloflow::run::run_from(&scene, &opts, dir).map(|s| s.to_json()),
+            (None, true) => siloflow::run::fill(&scene, &opts, resume).map(|s| s.to_json()),
+            (None, false) => siloflow::run::run(&scene, &opts, resume).map(|s| s.to_json()),
         })?;
         match r {
             Ok(summary) => Ok(summary.to_string()),

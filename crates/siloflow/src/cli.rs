@@ -7,8 +7,10 @@
 //! 130 interrupted (a checkpoint of the moment was written).
 
 use crate::demo;
+use crate::run::fill::FillReport;
 use crate::run::{RunError, RunOptions, WallClock};
 use crate::scene::Scene;
+use crate::summary::{RunStatus, Steadiness};
 use clap::{Parser, Subcommand};
 use std::ffi::OsString;
 use std::path::PathBuf;
@@ -300,28 +302,28 @@ where
             let summary = match &initial_data {
                 Some(f) => {
                     let spheres = crate::lammps::read_data(f).map_err(RunError::Input)?;
-                    crate::run::start_from_spheres(&scene, &opts, true, &spheres)?
+                    crate::run::of_fill(crate::run::start_from_spheres(&scene, &opts, true, &spheres)?)?
                 }
                 None => crate::run::fill(&scene, &opts, resume)?,
             };
-            let r = &summary["report"];
-            let num = |k: &str| r[k].as_f64().unwrap_or(f64::NAN);
+            let r = summary.report.as_ref();
+            let num = |f: fn(&FillReport) -> Option<f64>| r.and_then(f).unwrap_or(f64::NAN);
             println!(
                 "{}: t = {:.3} s, top z = {:.4} m, bulk phi = {:.4}, coordination {:.2}, largest overlap {:.2e} r_p, bottom pressure / Janssen = {:.3}; {:.0} s wall; settled state in {}",
-                summary["status"].as_str().unwrap_or(""),
-                summary["simulated_time_s"].as_f64().unwrap_or(f64::NAN),
-                num("column_top_m"),
-                num("bulk_phi"),
-                num("coordination_number"),
-                num("max_overlap_over_radius"),
-                num("bottom_over_janssen"),
-                summary["wall_time_s"].as_f64().unwrap_or(f64::NAN),
+                summary.status_sentence(),
+                summary.simulated_time_s,
+                num(|r| Some(r.column_top_m)),
+                num(|r| r.bulk_phi),
+                num(|r| Some(r.coordination_number)),
+                num(|r| Some(r.max_overlap_over_radius)),
+                num(|r| r.bottom_over_janssen),
+                summary.wall_time_s,
                 out.display()
             );
-            if summary["status"] == "interrupted" {
+            if summary.status == RunStatus::Interrupted {
                 return Err(RunError::Interrupted(format!(
                     "interrupted at t = {} s; continue with: siloflow fill --resume {}",
-                    summary["simulated_time_s"],
+                    summary.simulated_time_s,
                     out.display()
                 )));
             }
@@ -336,30 +338,31 @@ where
                 (Some(dir), _) => crate::run::run_from(&scene, &opts, dir)?,
                 (None, Some(f)) => {
                     let spheres = crate::lammps::read_data(f).map_err(RunError::Input)?;
-                    crate::run::start_from_spheres(&scene, &opts, false, &spheres)?
+                    crate::run::of_run(crate::run::start_from_spheres(&scene, &opts, false, &spheres)?)?
                 }
                 (None, None) => crate::run::run(&scene, &opts, resume)?,
             };
-            let r = &summary["results"];
-            let f = |k: &str| r[k].as_f64().unwrap_or(f64::NAN);
+            let r = &summary.results;
+            let w = &r.window;
+            let f = |x: Option<f64>| x.unwrap_or(f64::NAN);
             // v(0) is stored as v_z (negative: downward); said here as a downward speed.
             println!(
                 "{}: W = {} kg/s (from profiles {} kg/s), v(0) = {} m/s downward (measured; {} sqrt(2gR), sqrt(2gR) = {:.3} m/s{}), phi(0) = {}; {}; outputs in {}",
-                summary["status"].as_str().unwrap_or(""),
-                plus_minus(f("w_kg_s"), f("w_se_kg_s")),
-                plus_minus(f("w_from_profiles_kg_s"), f("w_from_profiles_se_kg_s")),
-                plus_minus(-f("v0_m_s"), f("v0_se_m_s")),
-                format_args!("{:.3}", f("v0_over_sqrt_2gR")),
-                f("sqrt_2gR_m_s"),
-                if r["v0_within_10pct_of_sqrt_2gR"] == false { ", outside the paper's 10 %" } else { "" },
-                plus_minus(f("phi0"), f("phi0_se")),
-                steadiness_words(&summary["steadiness"]),
+                summary.status_sentence(),
+                plus_minus(f(w.w_kg_s), f(w.w_se_kg_s)),
+                plus_minus(f(w.w_from_profiles_kg_s), f(w.w_from_profiles_se_kg_s)),
+                plus_minus(-f(w.v0_m_s), f(w.v0_se_m_s)),
+                format_args!("{:.3}", f(r.v0_over_sqrt_2g_r)),
+                f(r.sqrt_2g_r_m_s),
+                if r.v0_within_10pct_of_sqrt_2g_r == Some(false) { ", outside the paper's 10 %" } else { "" },
+                plus_minus(f(w.phi0), f(w.phi0_se)),
+                steadiness_words(summary.steadiness.as_ref()),
                 out.display()
             );
-            if summary["status"] == "interrupted" {
+            if summary.status == RunStatus::Interrupted {
                 return Err(RunError::Interrupted(format!(
                     "interrupted at t = {} s; continue with: siloflow run --resume {}",
-                    summary["simulated_time_s"],
+                    summary.simulated_time_s,
                     out.display()
                 )));
             }
@@ -411,17 +414,14 @@ where
 }
 
 /// The final line's words for `run.json`'s `steadiness`: its flags, or that it has none.
-fn steadiness_words(s: &serde_json::Value) -> String {
-    let flags: Vec<&str> = s["flags"]
-        .as_array()
-        .map(|a| a.iter().filter_map(|f| f.as_str()).collect())
-        .unwrap_or_default();
-    if s.is_null() {
-        "steadiness: not assessed".into()
-    } else if flags.is_empty() {
-        "steadiness: no flags".into()
-    } else {
-        format!("steadiness flags: {}", flags.join(", "))
+fn steadiness_words(s: Option<&Steadiness>) -> String {
+    match s {
+        None => "steadiness: not assessed".into(),
+        Some(s) if s.flags.is_empty() => "steadiness: no flags".into(),
+        Some(s) => {
+            let flags: Vec<&str> = s.flags.iter().map(|f| f.as_str()).collect();
+            format!("steadiness flags: {}", flags.join(", "))
+        }
     }
 }
 

@@ -112,9 +112,12 @@ pub struct GuardEvent {
     pub first_step: u64,
     /// Checks at which it happened.
     pub count: u64,
-    /// Worst value seen (overlap ratio, or growth as a fraction of N m g d).
+    /// Worst value seen (overlap ratio, or growth as a fraction of N m g d); NaN (null in JSON)
+    /// for an engine failure, which has none.
+    #[serde(deserialize_with = "crate::summary::null_as_nan")]
     pub worst_value: f64,
-    /// The threshold.
+    /// The threshold (NaN, null in JSON, for an engine failure).
+    #[serde(deserialize_with = "crate::summary::null_as_nan")]
     pub threshold: f64,
     /// A sentence for people.
     pub message: String,

@@ -14,4 +14,5 @@ pub mod provenance;
 pub mod rng;
 pub mod run;
 pub mod scene;
+pub mod summary;
 pub mod tables;

@@ -8,30 +8,29 @@ pub const COMMIT: &str = env!("SILOFLOW_COMMIT");
 /// it was built: "false", "true", or "unknown".
 pub const CODE_MODIFIED: &str = env!("SILOFLOW_CODE_MODIFIED");
 
-/// `{"version", "commit", "code_modified"}` (`code_modified` is true, false or null).
-pub fn build_json() -> serde_json::Value {
-    let modified = match CODE_MODIFIED {
-        "false" => serde_json::Value::Bool(false),
-        "true" => serde_json::Value::Bool(true),
-        _ => serde_json::Value::Null,
-    };
-    serde_json::json!({
-        "version": env!("CARGO_PKG_VERSION"),
-        "commit": COMMIT,
-        "code_modified": modified,
-    })
+/// The record of this build: version, commit, and whether the code differed from it.
+pub fn build() -> crate::summary::Build {
+    crate::summary::Build {
+        version: env!("CARGO_PKG_VERSION").into(),
+        commit: COMMIT.into(),
+        code_modified: match CODE_MODIFIED {
+            "false" => Some(false),
+            "true" => Some(true),
+            _ => None,
+        },
+    }
 }
 
 #[cfg(test)]
 mod tests {
     #[test]
     fn the_build_record_names_a_commit_or_says_unknown() {
-        let b = super::build_json();
-        let c = b["commit"].as_str().unwrap();
+        let b = super::build();
+        let c = b.commit.as_str();
         assert!(
             c == "unknown" || (c.len() == 40 && c.chars().all(|ch| ch.is_ascii_hexdigit())),
             "{c}"
         );
-        assert_eq!(b["version"], env!("CARGO_PKG_VERSION"));
+        assert_eq!(b.version, env!("CARGO_PKG_VERSION"));
     }
 }

@@ -22,7 +22,7 @@ fn micro() -> Scene {
 
 fn go(scene: &Scene, name: &str) -> (serde_json::Value, common::TmpDir) {
     let out = tmp(name);
-    let summary = run(scene, &RunOptions::new(&out), false).unwrap();
+    let summary = run(scene, &RunOptions::new(&out), false).unwrap().to_json();
     (summary, out)
 }
 
@@ -159,14 +159,12 @@ fn guard_warns_and_goes_on_or_stops_with_the_event_in_run_json() {
         .to_string();
     assert!(err.contains("guard.max_overlap"), "{err}");
     assert!(err.contains("run.json"), "{err}");
-    let sum: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.join("run.json")).unwrap()).unwrap();
-    assert_eq!(sum["complete"], false);
-    assert!(sum["status"]
-        .as_str()
-        .unwrap()
-        .starts_with("stopped by the guard"));
-    assert_eq!(sum["guard"]["events"][0]["action"], "stop");
+    let sum = siloflow::summary::RunSummary::read(&out.join("run.json")).unwrap();
+    assert!(!sum.complete);
+    assert_eq!(sum.status, siloflow::summary::RunStatus::Stopped);
+    let detail = sum.status_detail.as_deref().unwrap_or_default();
+    assert!(detail.contains("guard.max_overlap"), "{detail}");
+    assert_eq!(sum.guard.unwrap().events[0].action, Action::Stop);
 }
 
 #[test]

@@ -174,13 +174,15 @@ fn a_micro_discharge_counts_net_everywhere() {
         common::tmp("nf-run"),
         common::tmp("nf-old"),
     );
-    let f = fill(&s, &RunOptions::new(&settled), false).unwrap();
+    let f = fill(&s, &RunOptions::new(&settled), false)
+        .unwrap()
+        .to_json();
     let t_open = f["simulated_time_s"].as_f64().unwrap();
     let stop = RunOptions {
         until: Some(t_open + 0.05),
         ..RunOptions::new(&out)
     };
-    let part = run_from(&s, &stop, &settled).unwrap();
+    let part = run_from(&s, &stop, &settled).unwrap().to_json();
     assert_eq!(part["complete"], false);
     std::fs::create_dir_all(&old).unwrap();
     for file in ["checkpoint.bin", "scene.toml"] {
@@ -194,7 +196,7 @@ fn a_micro_discharge_counts_net_everywhere() {
         ),
         other => panic!("an old discharge checkpoint was not refused: {other:?}"),
     }
-    let sum = run(&s, &RunOptions::new(&out), true).unwrap();
+    let sum = run(&s, &RunOptions::new(&out), true).unwrap().to_json();
     assert_eq!(sum["complete"], true, "{}", sum["status"]);
     let all = crossings(&out);
     assert!(all.len() > 50, "{} crossings", all.len());

@@ -49,7 +49,7 @@ fn reinsertion_lands_on_the_surface_and_the_stop_rules_end_the_phases() {
     s.sampling.target_relative_se = 0.1;
     s.sampling.min_configurations = 5;
     let out = tmp("surface");
-    let summary = run(&s, &RunOptions::new(&out), false).unwrap();
+    let summary = run(&s, &RunOptions::new(&out), false).unwrap().to_json();
     assert_eq!(summary["complete"], true, "{}", summary["status"]);
     let r = s.particles.radius;
     let top = summary["fill"]["column_top_m"].as_f64().unwrap();
@@ -102,13 +102,17 @@ fn fill_once_open_many() {
     // A wider outlet than the micro silo's (4.8 r_p rather than 3.84 r_p), which arches often.
     s.outlet.radius = 0.075;
     let (single, settled, opened) = (tmp("single"), tmp("settled"), tmp("opened"));
-    let a = run(&s, &RunOptions::new(&single), false).unwrap();
-    let f = fill(&s, &RunOptions::new(&settled), false).unwrap();
+    let a = run(&s, &RunOptions::new(&single), false).unwrap().to_json();
+    let f = fill(&s, &RunOptions::new(&settled), false)
+        .unwrap()
+        .to_json();
     assert_eq!(f["complete"], true);
     for file in ["settled.bin", "settled.parquet", "fill.json", "scene.toml"] {
         assert!(settled.join(file).exists(), "{file}");
     }
-    let b = run_from(&s, &RunOptions::new(&opened), &settled).unwrap();
+    let b = run_from(&s, &RunOptions::new(&opened), &settled)
+        .unwrap()
+        .to_json();
     let (ca, cb) = (
         read_parquet(&single.join("crossings.parquet")).unwrap(),
         read_parquet(&opened.join("crossings.parquet")).unwrap(),
@@ -131,7 +135,9 @@ fn fill_once_open_many() {
     other.discharge.duration = 0.2;
     other.validate().unwrap();
     let other_out = tmp("other");
-    let c = run_from(&other, &RunOptions::new(&other_out), &settled).unwrap();
+    let c = run_from(&other, &RunOptions::new(&other_out), &settled)
+        .unwrap()
+        .to_json();
     assert_eq!(c["complete"], true, "{}", c["status"]);
     assert_eq!(c["t_open_s"], a["t_open_s"]);
     // What must match is named when it does not.
@@ -179,7 +185,7 @@ fn staged_fill_stiffens_to_the_scene() {
     s.fill.stages = 2;
     s.validate().unwrap();
     let out = tmp("staged");
-    let f = fill(&s, &RunOptions::new(&out), false).unwrap();
+    let f = fill(&s, &RunOptions::new(&out), false).unwrap().to_json();
     assert_eq!(f["complete"], true, "{}", f["status"]);
     let stages = f["stages"].as_array().unwrap();
     assert_eq!(stages.len(), 3);
@@ -226,9 +232,9 @@ fn staged_fill_stiffens_to_the_scene() {
         until: Some(t_mid),
         ..RunOptions::new(&out2)
     };
-    let part = fill(&s, &opts, false).unwrap();
+    let part = fill(&s, &opts, false).unwrap().to_json();
     assert_eq!(part["complete"], false);
-    let resumed = fill(&s, &RunOptions::new(&out2), true).unwrap();
+    let resumed = fill(&s, &RunOptions::new(&out2), true).unwrap().to_json();
     assert_eq!(resumed["report"], f["report"]);
     assert_eq!(resumed["simulated_time_s"], f["simulated_time_s"]);
     std::fs::remove_dir_all(out).unwrap();
@@ -255,7 +261,7 @@ fn a_fill_at_its_own_steps_per_contact_opens_at_the_scene_step() {
         .t_c
         .unwrap();
     let out = tmp("own-spc");
-    let a = run(&s, &RunOptions::new(&out), false).unwrap();
+    let a = run(&s, &RunOptions::new(&out), false).unwrap().to_json();
     assert_eq!(a["complete"], true, "{}", a["status"]);
     let stages = a["phases"]["fill_stages"].as_array().unwrap();
     let dt: Vec<f64> = stages.iter().map(|x| x["dt"].as_f64().unwrap()).collect();
@@ -298,11 +304,11 @@ fn the_settling_tests_hold_each_stage_until_met() {
     s.fill.stages = 2;
     s.validate().unwrap();
     let (a, b) = (tmp("soft-a"), tmp("soft-b"));
-    let loose = fill(&s, &RunOptions::new(&a), false).unwrap();
+    let loose = fill(&s, &RunOptions::new(&a), false).unwrap().to_json();
     let soft = s.fill.ke_threshold / 20.0;
     s.fill.soft_ke_threshold = Some(soft);
     s.validate().unwrap();
-    let strict = fill(&s, &RunOptions::new(&b), false).unwrap();
+    let strict = fill(&s, &RunOptions::new(&b), false).unwrap().to_json();
     assert_eq!(strict["complete"], true, "{}", strict["status"]);
     let stages = strict["stages"].as_array().unwrap();
     let ke = |x: &serde_json::Value| x["ke_per_particle"].as_f64().unwrap();
@@ -323,7 +329,7 @@ fn the_settling_tests_hold_each_stage_until_met() {
     s.fill.max_layer_speed = 0.1 * loose_sink;
     s.validate().unwrap();
     let c = tmp("soft-c");
-    let rest = fill(&s, &RunOptions::new(&c), false).unwrap();
+    let rest = fill(&s, &RunOptions::new(&c), false).unwrap().to_json();
     assert_eq!(rest["complete"], true, "{}", rest["status"]);
     assert!(sink(&rest) < s.fill.max_layer_speed, "{}", rest["stages"]);
     let end = |f: &serde_json::Value| f["stages"][2]["t_end"].as_f64().unwrap();
@@ -348,7 +354,7 @@ fn wall_clock_checkpoints_and_old_formats() {
         wall_clock: WallClock::Stepping(1e-6),
         ..RunOptions::new(&none)
     };
-    assert_eq!(fill(&s, &opts, false).unwrap()["complete"], true);
+    assert_eq!(fill(&s, &opts, false).unwrap().to_json()["complete"], true);
     assert!(!none.join("checkpoint.bin").exists());
     std::fs::remove_dir_all(none).unwrap();
     // A clock that passes the interval at every reading: the wall clock alone wrote it.
@@ -357,7 +363,7 @@ fn wall_clock_checkpoints_and_old_formats() {
         wall_clock: WallClock::Stepping(3600.0),
         ..RunOptions::new(&out)
     };
-    let f = fill(&s, &opts, false).unwrap();
+    let f = fill(&s, &opts, false).unwrap().to_json();
     assert_eq!(f["complete"], true);
     assert!(out.join("checkpoint.bin").exists());
     // The old layout: a u64 length, the driver's JSON, the engine state.

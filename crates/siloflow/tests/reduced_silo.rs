@@ -31,7 +31,8 @@ fn reduced_silo_discharges_with_the_paper_scaling() {
         },
         false,
     )
-    .unwrap();
+    .unwrap()
+    .to_json();
     let r = &s["results"];
     let f = |k: &str| r[k].as_f64().unwrap_or_else(|| panic!("{k} missing: {r}"));
     assert_eq!(s["complete"], true, "{}", s["status"]);

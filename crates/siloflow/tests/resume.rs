@@ -29,11 +29,13 @@ fn resumed_run_reproduces_the_uninterrupted_crossings() {
         progress: false,
         ..RunOptions::new(out)
     };
-    let full = run(&scene, &opts(&a, 2, None), false).unwrap();
+    let full = run(&scene, &opts(&a, 2, None), false).unwrap().to_json();
     // Stop during the discharge, between checkpoints, and resume on one thread.
-    let part = run(&scene, &opts(&b, 2, Some(1.13)), false).unwrap();
+    let part = run(&scene, &opts(&b, 2, Some(1.13)), false)
+        .unwrap()
+        .to_json();
     assert_eq!(part["complete"], false);
-    let rest = run(&scene, &opts(&b, 1, None), true).unwrap();
+    let rest = run(&scene, &opts(&b, 1, None), true).unwrap().to_json();
     assert_eq!(rest["complete"], true);
     let (ca, cb) = (crossings(&a), crossings(&b));
     let rows: usize = ca.iter().map(|b| b.num_rows()).sum();

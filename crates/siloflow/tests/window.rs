@@ -9,54 +9,35 @@ mod common;
 use siloflow::files::read_parquet;
 use siloflow::run::window::window_of_run;
 use siloflow::run::{run, RunError, RunOptions};
+use siloflow::summary::WindowResults;
 use siloflow::tables::crossings_from_batches;
 
 /// The keys of `results` that the tables cannot give.
-const NOT_IN_TABLES: [&str; 5] = [
-    "w_from_profiles_paper_prism_kg_s",
-    "w_from_profiles_paper_prism_se_kg_s",
-    "w_from_profiles_centred_prism_kg_s",
-    "w_from_profiles_centred_prism_se_kg_s",
-    "flux_decomposition",
-];
-
 #[test]
 fn the_window_of_a_run_is_its_run_json() {
     let mut s = common::micro();
     s.outlet.radius = 0.075; // 4.8 r_p: flows without arching
     let out = common::tmp("window-run");
     let sum = run(&s, &RunOptions::new(&out), false).unwrap();
-    let ran = &sum["results"];
-    assert!(ran["w_se_kg_s"].is_f64(), "the micro run has a blocking SE");
+    let ran = &sum.results.window;
+    assert!(ran.w_se_kg_s.is_some(), "the micro run has a blocking SE");
     let ws = window_of_run(&out, None, None).unwrap();
-    let got = ws.results_json();
-    let got = got.as_object().unwrap();
-    for (key, value) in got {
-        if NOT_IN_TABLES.contains(&key.as_str()) {
-            continue;
-        }
-        assert_eq!(value, &ran[key], "results.{key}");
-    }
-    for key in NOT_IN_TABLES {
-        assert!(got[key].is_null(), "{key} = {}", got[key]);
-    }
-    // Every window-dependent key of run.json is given.
-    for key in [
-        "w_kg_s",
-        "w_se_kg_s",
-        "w_block_length_s",
-        "v0_m_s",
-        "phi0_se",
-        "packing_snapshots",
-        "profile_se",
-    ] {
-        assert!(got.contains_key(key), "{key}");
-    }
-    assert_eq!(sum["crossings_in_window"], ws.crossings);
-    assert_eq!(sum["net_crossings_in_window"], ws.net_crossings());
-    // The profiles table is the window's profiles (checked by value: NaN bins compare unequal).
-    let window = sum["sampling_window_s"].as_array().unwrap();
-    let (t0, t1) = (window[0].as_f64().unwrap(), window[1].as_f64().unwrap());
+    // Every result of the window equals run.json's, bit for bit, except those the tables do
+    // not carry: the paper's and the centred prism's φ and the fine snapshots.
+    let expected = WindowResults {
+        w_from_profiles_paper_prism_kg_s: None,
+        w_from_profiles_paper_prism_se_kg_s: None,
+        w_from_profiles_centred_prism_kg_s: None,
+        w_from_profiles_centred_prism_se_kg_s: None,
+        flux_decomposition: None,
+        ..ran.clone()
+    };
+    assert_eq!(ws.results(), expected);
+    assert_eq!(sum.crossings_in_window, ws.crossings as u64);
+    assert_eq!(sum.net_crossings_in_window, ws.net_crossings());
+    let [Some(t0), Some(t1)] = sum.sampling_window_s else {
+        panic!("no window: {:?}", sum.sampling_window_s)
+    };
     assert_eq!((ws.t0, ws.t1), (t0, t1));
 
     // Half the window: the crossings of [t0, tm) of the table, net.

@@ -129,17 +129,17 @@ STEADINESS_FLAGS = (
 def steadiness_flags(run: Run) -> list[str] | None:
     """The run's steadiness flags (run.json ``steadiness.flags``), None for a run.json written
     before the flags existed (unassessed, which is not the same as unflagged)."""
-    st = run.summary.get("steadiness")
-    if not isinstance(st, dict) or not isinstance(st.get("flags"), list):
+    st = run.summary.steadiness
+    if st is None:
         return None
-    return [str(f) for f in st["flags"]]
+    return [f.value for f in st.flags]
 
 
 def sweep_row(run: Run) -> dict[str, Any]:
     """One row of :func:`sweep_table` (the columns of :data:`SWEEP_SCHEMA`)."""
     w = _run_w(run)
     flags = steadiness_flags(run)
-    st = run.summary.get("steadiness") or {}
+    st = run.summary.steadiness
     v0, scale = abs(run.result("v0_m_s")), math.sqrt(2.0 * run.g * run.R)
     ratio = v0 / scale
     source = run.results.get("v0_source")
@@ -168,7 +168,7 @@ def sweep_row(run: Run) -> dict[str, Any]:
         "v0_within_10pct": bool(abs(ratio - 1.0) <= 0.10) if math.isfinite(ratio) else None,
         "flags": None if flags is None else ",".join(flags),
         "flagged": None if flags is None else bool(flags),
-        "transient_at_bound": st.get("transient_at_bound") if flags is not None else None,
+        "transient_at_bound": st.transient_at_bound if st is not None else None,
         "path": str(run.out),
     }
 

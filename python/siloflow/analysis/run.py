@@ -2,13 +2,15 @@
 ``run.json`` with the scene's constants and the measured results, and the Parquet tables.
 
 :class:`Run` is the type :meth:`siloflow.Silo.run` returns and the one the analysis reads:
-``siloflow.Run`` and ``siloflow.analysis.Run`` are this class.
+``siloflow.Run`` and ``siloflow.analysis.Run`` are this class. ``Run(path)`` is the one way to open
+a run directory (``Run.open``, ``read_run`` and ``load_run`` are deprecated aliases of it); its
+``summary`` is the typed ``run.json`` (:class:`siloflow.summary.RunSummary`).
 """
 
 from __future__ import annotations
 
-import json
 import math
+import warnings
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,6 +24,7 @@ import pyarrow.parquet as pq
 from siloflow._typing import PathLike
 from siloflow.analysis.profiles import packing_profile, split_profiles, velocity_profile
 from siloflow.analysis.results import Estimate
+from siloflow.summary import RunSummary, read_run_summary
 
 __all__ = ["Run", "RunResults", "load_run", "load_runs", "read_run"]
 
@@ -59,25 +62,27 @@ class Run:
 
     TABLES = ("crossings", "packing", "flow", "profiles")
 
-    def __init__(self, out: PathLike) -> None:
+    def __init__(self, out: PathLike, *, require_complete: bool = False) -> None:
         self.out = Path(out)
         if not self.out.is_dir():
             raise ValueError(f"{self.out}: not a run directory (does not exist or is not a directory)")
         path = self.out / "run.json"
         if not path.is_file():
             raise ValueError(f"invalid run directory {self.out}: no run.json (not a finished or checkpointed run)")
-        try:
-            summary = json.loads(path.read_text())
-        except json.JSONDecodeError as e:
-            raise ValueError(f"{path}: invalid JSON ({e})") from e
-        if not isinstance(summary, dict):
-            raise ValueError(f"{path}: expected a JSON object")
-        self.summary: dict[str, Any] = summary
+        #: ``run.json``, typed.
+        self.summary: RunSummary = read_run_summary(path)
         self._frames: dict[str, pl.DataFrame] = {}
+        # Fail early on the scene's keys every analysis needs.
+        self.R, self.r_p, self.rho, self.g  # noqa: B018
+        if require_complete and not self.complete:
+            raise ValueError(
+                f"{self.out}: run is not complete (run.json has no \"complete\": true; status = {self.summary.status_sentence!r})"
+            )
 
     @classmethod
     def open(cls, out: PathLike) -> Run:
-        """Opens an existing run directory."""
+        """Deprecated: ``Run(out)``."""
+        warnings.warn("Run.open(path) is deprecated: use Run(path)", DeprecationWarning, stacklevel=2)
         return cls(out)
 
     @property
@@ -90,13 +95,13 @@ class Run:
     @property
     def complete(self) -> bool:
         """True when the run reached its end (``run.json`` says ``"complete": true``)."""
-        return self.summary.get("complete") is True
+        return self.summary.complete
 
     @property
     def results(self) -> dict[str, Any]:
-        """The measured results with their standard errors as written (``run.json["results"]``);
-        :attr:`measured` has them typed."""
-        results: dict[str, Any] = self.summary.get("results", {})
+        """The measured results with their standard errors as written (``run.json["results"]``),
+        keyed by name; ``summary.results`` has them typed, :attr:`measured` as estimates."""
+        results: dict[str, Any] = self.summary.raw.get("results", {})
         return results
 
     @property
@@ -112,7 +117,7 @@ class Run:
 
     def get(self, dotted: str) -> Any:
         """``run.json`` value at a dotted key path, e.g. ``"scene.outlet.radius"``."""
-        return _key(self.summary, dotted, str(self.out))
+        return _key(self.summary.raw, dotted, str(self.out))
 
     def result(self, key: str) -> float:
         """``run.json["results"][key]`` as a float (NaN when absent or null)."""
@@ -152,10 +157,10 @@ class Run:
     @property
     def window(self) -> tuple[float, float]:
         """Steady sampling window [t0, t1] (s)."""
-        w = self.get("sampling_window_s")
-        if not (isinstance(w, (list, tuple)) and len(w) == 2):
-            raise ValueError(f"{self.out}: run.json sampling_window_s must be [t0, t1], got {w!r}")
-        return float(w[0]), float(w[1])
+        t0, t1 = self.summary.sampling_window_s
+        if t0 is None or t1 is None:
+            raise ValueError(f"{self.out}: run.json sampling_window_s must be [t0, t1], got {[t0, t1]!r}")
+        return t0, t1
 
     @property
     def radial_bins(self) -> int:
@@ -247,34 +252,22 @@ class Run:
         return prof.with_columns(eng[column].alias(column))
 
     def __repr__(self) -> str:
-        return f"Run({str(self.out)!r}, status={self.summary.get('status')!r}, W={self.results.get('w_kg_s')} kg/s)"
+        return f"Run({str(self.out)!r}, status={self.summary.status.value!r}, W={self.summary.results.w_kg_s} kg/s)"
 
 
 def read_run(path: PathLike) -> Run:
-    """Opens a run directory (:class:`Run`) without checking the keys the analysis needs
-    (:func:`load_run` checks them)."""
+    """Deprecated: ``Run(path)``."""
+    warnings.warn("read_run(path) is deprecated: use Run(path)", DeprecationWarning, stacklevel=2)
     return Run(path)
 
 
 def load_run(path: PathLike, *, require_complete: bool = False) -> Run:
-    """Opens one run directory as a :class:`Run` and checks the ``run.json`` keys every analysis
-    needs (outlet and particle radius, density, gravity).
-
-    With ``require_complete`` a run whose ``run.json`` lacks ``"complete": true`` is refused with a
-    ValueError naming the directory.
-    """
-    run = Run(path)
-    if require_complete and not run.complete:
-        raise ValueError(
-            f"{run.out}: run is not complete (run.json has no \"complete\": true; "
-            f"status = {run.summary.get('status')!r})"
-        )
-    # Fail early on the keys every analysis needs.
-    run.R, run.r_p, run.rho, run.g  # noqa: B018
-    return run
+    """Deprecated: ``Run(path, require_complete=...)``."""
+    warnings.warn("load_run(path) is deprecated: use Run(path)", DeprecationWarning, stacklevel=2)
+    return Run(path, require_complete=require_complete)
 
 
 def load_runs(paths: Iterable[PathLike], *, require_complete: bool = False) -> list[Run]:
-    """Load several run directories, sorted by outlet radius R."""
-    runs = [load_run(p, require_complete=require_complete) for p in paths]
+    """``Run(path)`` of each path, sorted by outlet radius R."""
+    runs = [Run(p, require_complete=require_complete) for p in paths]
     return sorted(runs, key=lambda r: r.R)

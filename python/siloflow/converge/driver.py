@@ -29,6 +29,7 @@ from siloflow.converge.plots import work_precision_plot
 from siloflow.converge.verdict import DEFAULT_TOLERANCE, _verdict, verdict_text
 from siloflow.converge.window import WindowResult, window_results
 from siloflow.silo import Silo
+from siloflow.summary import RunSummary, read_run_summary
 
 __all__ = ["ConvergenceStudy", "converge", "study"]
 
@@ -38,17 +39,18 @@ def _log(quiet: bool, msg: str) -> None:
         print(msg, file=sys.stderr, flush=True)
 
 
-def _run_variant(silo: Any, out: Path, threads: Optional[int], quiet: bool) -> tuple[dict[str, Any], str]:
+def _run_variant(silo: Any, out: Path, threads: Optional[int], quiet: bool) -> tuple[RunSummary, str]:
     """Runs ``silo`` into ``out``, reusing a finished run of the same scene there (and resuming
     an interrupted one). Returns run.json's summary and how it was obtained."""
     path = out / "run.json"
     if path.is_file():
+        old: Optional[RunSummary]
         try:
-            old = json.loads(path.read_text())
+            old = read_run_summary(path)
         except (OSError, ValueError):
             old = None
-        if old is not None and old.get("scene") == silo.scene:
-            if old.get("complete"):
+        if old is not None and old.scene == silo.scene:
+            if old.complete:
                 return old, "reused"
             if (out / "checkpoint.bin").is_file():
                 try:
@@ -135,18 +137,18 @@ def _row(v: Variant, **kw: Any) -> dict[str, Any]:
     return row
 
 
-def _fill_from_run(row: dict[str, Any], summary: dict[str, Any], wr: Optional[WindowResult]) -> None:
-    eb = summary.get("error_budget", {}) or {}
+def _fill_from_run(row: dict[str, Any], summary: RunSummary, wr: Optional[WindowResult]) -> None:
+    eb = summary.error_budget
     row.update(
-        wall_time_s=float(summary.get("wall_time_s", math.nan)),
-        particle_steps_per_s=float(summary.get("particle_steps_per_s", math.nan)),
-        simulated_time_s=float(summary.get("simulated_time_s", math.nan)),
-        threads=float(summary.get("threads", math.nan)),
-        dt_s=float(summary["scene"]["run"]["dt"]),
-        particles=float(summary["scene"]["particles"]["count"]),
-        steps_per_contact=_num(eb.get("steps_per_contact")),
-        dt_over_tc=_num(eb.get("dt_over_tc")),
-        max_overlap_ratio=_num(eb.get("max_overlap_over_radius")),
+        wall_time_s=summary.wall_time_s,
+        particle_steps_per_s=summary.particle_steps_per_s,
+        simulated_time_s=summary.simulated_time_s,
+        threads=float(summary.threads),
+        dt_s=float(summary.scene["run"]["dt"]),
+        particles=float(summary.scene["particles"]["count"]),
+        steps_per_contact=_num(eb.steps_per_contact if eb else None),
+        dt_over_tc=_num(eb.dt_over_tc if eb else None),
+        max_overlap_ratio=_num(eb.max_overlap_over_radius if eb else None),
     )
     if wr is not None:
         sc = wr.scalars()
@@ -235,8 +237,8 @@ def converge(
         raise
     except Exception as e:
         raise RuntimeError(f"the reference run failed: {one_line(e)}") from e
-    status = str(ref_summary.get("status", ""))
-    if not ref_summary.get("complete") or status != "finished":
+    status = ref_summary.status_sentence
+    if not ref_summary.finished:
         raise RuntimeError(f"the reference run did not finish ({status}); the study needs a finished reference")
     ref_dir = runs / "reference"
     ref_wr = window_results(ref_dir)
@@ -296,7 +298,7 @@ def converge(
                 rows.append(_row(v, status=f"failed: {msg}", source="run", run_dir=str(d)))
                 _log(quiet, f"  failed: {msg}")
                 continue
-            st = str(summary.get("status", ""))
+            st = summary.status_sentence
             wr = None
             note = ""
             try:

@@ -71,20 +71,13 @@ def run_quantities(run: Any, *, v_min_count: int = 10) -> dict[str, float]:
     except ValueError:
         pass
     s = run.summary
-    out["wall_time_s"] = float(s.get("wall_time_s") or math.nan)
-    out["particle_steps"] = float(s.get("particle_steps") or math.nan)
-    out["particle_steps_per_s"] = float(s.get("particle_steps_per_s") or math.nan)
-    out["discharge_wall_s"] = _discharge_wall(s)
+    out["wall_time_s"] = s.wall_time_s
+    out["particle_steps"] = s.particle_steps
+    out["particle_steps_per_s"] = s.particle_steps_per_s
+    # The discharge's wall time: the transient's and the sampling's.
+    w = s.phases.wall_time_s
+    out["discharge_wall_s"] = w.transient + w.sampling
     return out
-
-
-def _discharge_wall(summary: Mapping[str, Any]) -> float:
-    """The discharge's wall time (transient + sampling) of run.json's phases, NaN when absent."""
-    w = (summary.get("phases") or {}).get("wall_time_s") or {}
-    a, b = w.get("transient"), w.get("sampling")
-    if not (isinstance(a, (int, float)) and isinstance(b, (int, float))):
-        return math.nan
-    return float(a) + float(b)
 
 
 def pair_runs(ref: Mapping[int, Any], test: Mapping[int, Any]) -> pl.DataFrame:
@@ -172,14 +165,14 @@ def sweep_runs(root: Any, scene: str) -> dict[int, Any]:
     """The finished runs of ``scene`` (its file stem) in the sweep root ``root``, by seed."""
     from pathlib import Path
 
-    from siloflow.analysis import load_run
+    from siloflow.analysis import Run
 
     base = Path(root) / "runs" / f"scene={scene}"
     out: dict[int, Any] = {}
     if base.is_dir():
         for d in sorted(base.glob("seed=*")):
             try:
-                run = load_run(d, require_complete=True)
+                run = Run(d, require_complete=True)
             except ValueError:
                 continue
             out[int(d.name.split("=", 1)[1])] = run

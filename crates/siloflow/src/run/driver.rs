@@ -2,14 +2,15 @@
 //! advances the phase chunk by chunk and makes its transitions ([`Driver::drive`]).
 
 use super::checkpoint::{self, CheckpointTimer};
+use super::finish::{self, Sampler};
 use super::phase::{Advance, Halt, Phase, Sampling, Transition};
 use super::progress::Progress;
 use super::record::CheckpointRecord;
 use super::study::Study;
-use super::summary::{self, Sampler};
 use super::{RunError, RunOptions, CHECKPOINT};
 use crate::guard::Verdict;
 use crate::scene::Scene;
+use crate::summary::{Outcome, RunStatus, Summary};
 use dem_core::{Simulation, StepTimings};
 use std::sync::atomic::Ordering;
 use std::time::Instant;
@@ -61,7 +62,7 @@ impl<'a> Driver<'a> {
     /// Runs the phases from where they stand to the end, `--until` or an interrupt: each pass
     /// advances the phase by a chunk, makes its transition, then checks the guard and writes
     /// what output is due. Returns the summary.
-    pub fn drive(mut self) -> Result<serde_json::Value, RunError> {
+    pub fn drive(mut self) -> Result<Summary, RunError> {
         let until = self.opts.until.unwrap_or(f64::INFINITY);
         let energy_scale = self.energy_scale();
         // A particle snapshot due now (t = 0 of a new run) is taken before the first step.
@@ -154,8 +155,9 @@ impl<'a> Driver<'a> {
 
     /// The outlet clogged: the run ends with that status.
     fn clogged(&mut self, message: String) {
-        self.progress.log(format!("warning: outlet {message}"));
-        self.study.status = Some(message);
+        self.progress
+            .log(format!("warning: outlet clogged: {message}"));
+        self.study.status = Some(Outcome::new(RunStatus::Clogged, Some(message)));
     }
 
     fn log_now(&self, what: String) {
@@ -204,7 +206,7 @@ impl<'a> Driver<'a> {
     }
 
     /// The end of this segment: a checkpoint unless the run is done, then the summary.
-    fn finish(mut self, interrupted: bool) -> Result<serde_json::Value, RunError> {
+    fn finish(mut self, interrupted: bool) -> Result<Summary, RunError> {
         self.progress.finish();
         self.close_segment();
         let complete = self.phase.is_done();
@@ -215,22 +217,26 @@ impl<'a> Driver<'a> {
             checkpoint::write(&self.opts.out.join(CHECKPOINT), &record, &self.sim.state())?;
         }
         if interrupted && self.study.status.is_none() {
-            self.study.status = Some("interrupted".into());
-        }
-        if self.study.fill_only {
-            let v = summary::fill_json(self.scene, &self.study, &self.sim, self.threads, complete);
-            if let Err(e) = crate::files::write_json(&self.opts.out.join("fill.json"), &v) {
-                self.progress.log(format!("warning: {e}"));
-            }
-            return Ok(v);
+            self.study.status = Some(Outcome::new(RunStatus::Interrupted, None));
         }
         self.write_summary(complete)
     }
 
-    fn write_summary(&self, complete: bool) -> Result<serde_json::Value, RunError> {
-        summary::finish(
+    /// `fill.json` of a fill, `run.json` of a run. A fill's summary that cannot be written is
+    /// a warning: the settled state is what the fill leaves.
+    fn write_summary(&self, complete: bool) -> Result<Summary, RunError> {
+        if self.study.fill_only {
+            let s =
+                finish::fill_summary(self.scene, &self.study, &self.sim, self.threads, complete)?;
+            if let Err(e) = crate::files::write_json(&self.opts.out.join("fill.json"), &s.to_json())
+            {
+                self.progress.log(format!("warning: {e}"));
+            }
+            return Ok(Summary::Fill(s));
+        }
+        finish::finish(
             self.scene,
-            &summary::Finished {
+            &finish::Finished {
                 study: &self.study,
                 window: self.phase.window(),
                 sim: &self.sim,
@@ -239,6 +245,7 @@ impl<'a> Driver<'a> {
             },
             &self.opts.out,
         )
+        .map(Summary::Run)
     }
 
     fn interrupted(&self) -> bool {
@@ -302,11 +309,19 @@ impl<'a> Driver<'a> {
             ),
             None => "no checkpoint was written before it".into(),
         };
-        st.status = Some(format!("stopped by the guard: {reason}"));
+        st.status = Some(Outcome::new(RunStatus::Stopped, Some(reason.to_string())));
+        let st_fill_only = st.fill_only;
         self.close_segment();
         let written = self
             .write_summary(false)
-            .map(|_| format!("run.json in {} has the event", out.display()))
+            .map(|_| {
+                let file = if st_fill_only {
+                    "fill.json"
+                } else {
+                    "run.json"
+                };
+                format!("{file} in {} has the event", out.display())
+            })
             .unwrap_or_else(|e| format!("run.json could not be written: {e}"));
         RunError::Failed(format!(
             "run stopped at t = {t:.6} s (step {}): {reason}; {resume}; {written}",

@@ -22,6 +22,7 @@
 use super::RunError;
 use crate::rng::Rng;
 use crate::scene::{Placement, Scene};
+use crate::summary::finite;
 use dem_core::{ParticleInit, Simulation, Vec3};
 use serde::{Deserialize, Serialize};
 
@@ -256,8 +257,50 @@ pub fn stiffen(
     Ok(e.elastic_normal * (ratio - 1.0) + e.elastic_tangential * (1.0 / ratio - 1.0))
 }
 
+/// The settled packing's check (see the module doc): `fill.json`'s `report` and `run.json`'s
+/// `fill`. A value undefined for the packing is None.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FillReport {
+    /// Warnings about the packing, one sentence each.
+    #[serde(default)]
+    pub warnings: Vec<String>,
+    /// Height of the highest centre, m.
+    pub column_top_m: f64,
+    /// φ from the centres in a core away from the walls (None: the core is too small).
+    pub bulk_phi: Option<f64>,
+    /// The core's extent.
+    pub bulk_region: Option<BulkRegion>,
+    /// Contacts per sphere, 2 N_contacts / N.
+    pub coordination_number: f64,
+    /// Largest overlap over the smaller radius.
+    pub max_overlap_over_radius: f64,
+    /// The column's fastest layer, up or down, m/s.
+    #[serde(default, alias = "sink_speed_m_s")]
+    pub layer_speed_m_s: Option<f64>,
+    /// Normal force on the plate over its area, Pa.
+    pub bottom_pressure_pa: f64,
+    /// Janssen's K, its saturation pressure and its pressure at the column's height, Pa.
+    pub janssen_k: f64,
+    pub janssen_saturation_pa: Option<f64>,
+    pub janssen_pressure_pa: Option<f64>,
+    /// Measured over Janssen's pressure.
+    pub bottom_over_janssen: Option<f64>,
+    /// The column's weight over the plate area, Pa, and the measured pressure over it.
+    pub weight_over_area_pa: Option<f64>,
+    pub bottom_over_weight: Option<f64>,
+}
+
+/// The core of the packing where the bulk φ is measured.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct BulkRegion {
+    /// Radius of the core, m.
+    pub radius_m: f64,
+    /// Its bottom and top, m.
+    pub z_m: [f64; 2],
+}
+
 /// The settled packing's check (see the module doc). Computes the contacts once.
-pub fn report(sim: &Simulation, scene: &Scene) -> serde_json::Value {
+pub fn report(sim: &Simulation, scene: &Scene) -> FillReport {
     let p = sim.particles();
     let r = scene.particles.radius;
     let d = 2.0 * r;
@@ -308,13 +351,6 @@ pub fn report(sim: &Simulation, scene: &Scene) -> serde_json::Value {
         hydrostatic
     };
     let measured = plate_force / area;
-    let nan = |x: f64| {
-        if x.is_finite() {
-            serde_json::json!(x)
-        } else {
-            serde_json::Value::Null
-        }
-    };
     // A plate carrying more than the column's weight means the walls push the column down:
     // stress locked in by a stiffening the packing could not relax (measured: 8.8 times the
     // weight after five 2.5-fold stiffenings, results/paper_R09_fill_attempt/).
@@ -325,22 +361,25 @@ pub fn report(sim: &Simulation, scene: &Scene) -> serde_json::Value {
             "the plate carries {over_weight:.2} times the column's weight: stress locked in by the stiffening (the walls hold the column down)"
         ));
     }
-    serde_json::json!({
-        "warnings": warnings,
-        "column_top_m": top,
-        "bulk_phi": nan(bulk_phi),
-        "bulk_region": {"radius_m": r_core, "z_m": [z_lo, z_hi]},
-        "coordination_number": 2.0 * pair_contacts as f64 / n.max(1) as f64,
-        "max_overlap_over_radius": sim.max_overlap_ratio(),
-        "layer_speed_m_s": layer_speed(sim, scene.fill.settle_below_top, 20.0 * r),
-        "bottom_pressure_pa": measured,
-        "janssen_k": k,
-        "janssen_saturation_pa": nan(p_sat),
-        "janssen_pressure_pa": nan(janssen),
-        "bottom_over_janssen": nan(measured / janssen),
-        "weight_over_area_pa": hydrostatic,
-        "bottom_over_weight": measured / hydrostatic,
-    })
+    FillReport {
+        warnings,
+        column_top_m: top,
+        bulk_phi: finite(bulk_phi),
+        bulk_region: Some(BulkRegion {
+            radius_m: r_core,
+            z_m: [z_lo, z_hi],
+        }),
+        coordination_number: 2.0 * pair_contacts as f64 / n.max(1) as f64,
+        max_overlap_over_radius: sim.max_overlap_ratio(),
+        layer_speed_m_s: finite(layer_speed(sim, scene.fill.settle_below_top, 20.0 * r)),
+        bottom_pressure_pa: measured,
+        janssen_k: k,
+        janssen_saturation_pa: finite(p_sat),
+        janssen_pressure_pa: finite(janssen),
+        bottom_over_janssen: finite(measured / janssen),
+        weight_over_area_pa: finite(hydrostatic),
+        bottom_over_weight: finite(measured / hydrostatic),
+    }
 }
 
 #[cfg(test)]
@@ -380,15 +419,12 @@ mod tests {
         let m = s.material.material().sphere_mass(r);
         let g = s.gravity().norm();
         let pressed = report_at(0.01 * r);
-        let w = pressed["warnings"].as_array().unwrap();
-        assert_eq!(w.len(), 1, "{pressed}");
-        assert!(w[0].as_str().unwrap().contains("locked in"), "{w:?}");
+        let w = &pressed.warnings;
+        assert_eq!(w.len(), 1, "{pressed:?}");
+        assert!(w[0].contains("locked in"), "{w:?}");
         let resting = report_at(m * g / s.material.kn);
-        assert!(
-            resting["warnings"].as_array().unwrap().is_empty(),
-            "{resting}"
-        );
-        assert!((resting["bottom_over_weight"].as_f64().unwrap() - 1.0).abs() < 1e-6);
+        assert!(resting.warnings.is_empty(), "{resting:?}");
+        assert!((resting.bottom_over_weight.unwrap() - 1.0).abs() < 1e-6);
     }
 
     /// The lattice gas: every sphere inside the cylinder and above the plate, no two overlapping

@@ -31,6 +31,7 @@ pub use checkpoint::WallClock;
 mod driver;
 mod error;
 pub mod fill;
+mod finish;
 mod observer;
 mod outputs;
 mod phase;
@@ -40,7 +41,6 @@ pub mod reinsert;
 mod settled;
 mod stop;
 mod study;
-mod summary;
 pub mod timing;
 pub mod window;
 
@@ -51,6 +51,7 @@ use crate::files;
 use crate::lammps::DataSphere;
 use crate::rng::Rng;
 use crate::scene::{FillStage, Scene};
+use crate::summary::{FillSummary, RunSummary, Summary};
 use dem_core::{EngineState, ParticleInit, SceneConfig, Simulation, Vec3};
 use driver::Driver;
 use error::{arrow_err, nan_as_json};
@@ -158,8 +159,28 @@ fn create_out(out: &Path) -> Result<(), RunError> {
 
 /// Runs (or resumes) a scene — fill, opening, transient, sampling — writing the outputs into
 /// `opts.out`. Returns the summary (`run.json`).
-pub fn run(scene: &Scene, opts: &RunOptions, resume: bool) -> Result<serde_json::Value, RunError> {
-    start(scene, opts, resume, false, None)
+pub fn run(scene: &Scene, opts: &RunOptions, resume: bool) -> Result<RunSummary, RunError> {
+    start(scene, opts, resume, false, None).and_then(of_run)
+}
+
+/// The summary of a run, which the driver of a study that is not a fill returns.
+pub fn of_run(s: Summary) -> Result<RunSummary, RunError> {
+    match s {
+        Summary::Run(r) => Ok(r),
+        Summary::Fill(_) => Err(RunError::Failed(
+            "internal error: a run returned a fill's summary".into(),
+        )),
+    }
+}
+
+/// The summary of a fill.
+pub fn of_fill(s: Summary) -> Result<FillSummary, RunError> {
+    match s {
+        Summary::Fill(f) => Ok(f),
+        Summary::Run(_) => Err(RunError::Failed(
+            "internal error: a fill returned a run's summary".into(),
+        )),
+    }
 }
 
 /// Runs a scene like [`run`] (or fills it like [`fill`], with `fill_only`), its fill starting
@@ -172,7 +193,7 @@ pub fn start_from_spheres(
     opts: &RunOptions,
     fill_only: bool,
     initial: &[DataSphere],
-) -> Result<serde_json::Value, RunError> {
+) -> Result<Summary, RunError> {
     let init = initial_spheres(scene, initial)?;
     start(scene, opts, false, fill_only, Some(init))
 }
@@ -260,8 +281,8 @@ pub fn latest_spheres(dir: &Path) -> Result<(Vec<DataSphere>, PathBuf, Scene), R
 /// Fills and settles a scene (or resumes a fill) and writes the settled state into `opts.out`
 /// (`settled.bin`, `settled.parquet`, `fill.json`), for any number of runs to open with
 /// [`run_from`]. Returns the fill report.
-pub fn fill(scene: &Scene, opts: &RunOptions, resume: bool) -> Result<serde_json::Value, RunError> {
-    start(scene, opts, resume, true, None)
+pub fn fill(scene: &Scene, opts: &RunOptions, resume: bool) -> Result<FillSummary, RunError> {
+    start(scene, opts, resume, true, None).and_then(of_fill)
 }
 
 fn start(
@@ -270,7 +291,7 @@ fn start(
     resume: bool,
     fill_only: bool,
     initial: Option<Vec<ParticleInit>>,
-) -> Result<serde_json::Value, RunError> {
+) -> Result<Summary, RunError> {
     opts.check()?;
     let threads = opts.threads.unwrap_or(scene.run.threads);
     check_threads(threads)?;
@@ -320,11 +341,7 @@ fn start(
 /// discharge into `opts.out`. The settled state must have been filled with the same particles,
 /// material, container, gravity and fill settings as `scene`; the outlet, Δt, discharge,
 /// sampling, output and seed may differ.
-pub fn run_from(
-    scene: &Scene,
-    opts: &RunOptions,
-    settled: &Path,
-) -> Result<serde_json::Value, RunError> {
+pub fn run_from(scene: &Scene, opts: &RunOptions, settled: &Path) -> Result<RunSummary, RunError> {
     opts.check()?;
     let threads = opts.threads.unwrap_or(scene.run.threads);
     check_threads(threads)?;
@@ -336,7 +353,9 @@ pub fn run_from(
     // memory) before the discharge.
     drop((s, engine));
     st.from = Some(settled.to_path_buf());
-    Driver::new(scene, opts, threads, (Phase::Transient(transient), st), sim)?.drive()
+    Driver::new(scene, opts, threads, (Phase::Transient(transient), st), sim)?
+        .drive()
+        .and_then(of_run)
 }
 
 /// The engine alone at the opening of the settled state in `settled`, configured as a run's

@@ -14,6 +14,7 @@ use super::timing::Timing;
 use super::RunError;
 use crate::guard::GuardState;
 use crate::scene::FillStage;
+use crate::summary::Outcome;
 use dem_sampling as ds;
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
@@ -244,7 +245,7 @@ impl CheckpointRecord {
             max_overlap_ratio: s.max_overlap_ratio,
             wall_time: s.wall_time,
             particle_steps: s.particle_steps,
-            status: s.status.clone(),
+            status: s.status.as_ref().map(Outcome::sentence),
             guard: s.guard.clone(),
             last_checkpoint: s.last_checkpoint,
             log: s.log.clone(),
@@ -306,6 +307,15 @@ impl CheckpointRecord {
                 stopped: r.t_stop,
             }),
         };
+        // The status as a sentence (a format-1 run.json's), read back.
+        let status = match &r.status {
+            None => None,
+            Some(s) => Some(Outcome::from_sentence(s).ok_or_else(|| {
+                RunError::Input(format!(
+                    "unreadable checkpoint: status = {s:?} is not a status any siloflow wrote"
+                ))
+            })?),
+        };
         let study = Study {
             fill_only: r.fill_only,
             rng: r.rng,
@@ -326,7 +336,7 @@ impl CheckpointRecord {
                 wall_time: r.fill_wall_time,
                 particle_steps: r.fill_particle_steps,
             },
-            status: r.status,
+            status,
             guard: r.guard,
             log: r.log,
             from: r.from,

@@ -125,20 +125,19 @@ impl Driver<'_> {
         // Count the time from here at the scene's Δt (the restore may use another Δt).
         self.sim.set_time_step(self.sim.config().dt)?;
         let report = fill::report(&self.sim, scene);
-        for w in report["warnings"].as_array().into_iter().flatten() {
-            self.progress
-                .log(format!("warning: {}", w.as_str().unwrap_or_default()));
+        for w in &report.warnings {
+            self.progress.log(format!("warning: {w}"));
         }
         self.progress.log(format!(
             "settled at t = {now:.3} s (kinetic energy {ke:.2e} J per particle): top z = {:.4} m, bulk phi = {:.4}, largest overlap {:.2e} r_p",
-            report["column_top_m"].as_f64().unwrap_or(f64::NAN),
-            report["bulk_phi"].as_f64().unwrap_or(f64::NAN),
-            report["max_overlap_over_radius"].as_f64().unwrap_or(f64::NAN),
+            report.column_top_m,
+            report.bulk_phi.unwrap_or(f64::NAN),
+            report.max_overlap_over_radius,
         ));
         self.close_segment();
         let s = Settled {
             scene: scene.clone(),
-            report,
+            report: serde_json::to_value(&report).map_err(|e| RunError::Failed(e.to_string()))?,
             log: self.study.log.clone(),
             guard: self.study.guard.clone(),
             max_overlap_ratio: self.study.max_overlap_ratio,

@@ -130,7 +130,7 @@ pub const CLOG_TIME: f64 = 1.0;
 /// [`CLOG_TIME`], or, when the sampling window that began at `closing` s closes now, during that
 /// whole window however short. A sphere leaves at a downward crossing: one bouncing back up and
 /// down at the plane does not keep a clogged outlet open. A scene without an outlet never clogs.
-/// Returns the message that ends the run.
+/// Returns when and why, the detail of the run's [`crate::summary::RunStatus::Clogged`].
 pub fn clogged(
     scene: &Scene,
     crossings: &[ds::Crossing],
@@ -145,13 +145,13 @@ pub fn clogged(
     let last = crossings.iter().rev().find(down).map_or(t_open, |c| c.time);
     if now - last > CLOG_TIME {
         return Some(format!(
-            "clogged: no sphere left through the outlet between t = {last:.3} s and t = {now:.3} s"
+            "no sphere left through the outlet between t = {last:.3} s and t = {now:.3} s"
         ));
     }
     let t0 = closing?;
     (!crossings.iter().filter(down).any(|c| c.time >= t0)).then(|| {
         format!(
-            "clogged: no sphere left through the outlet during the sampling window (t = {t0:.3} s to {now:.3} s)"
+            "no sphere left through the outlet during the sampling window (t = {t0:.3} s to {now:.3} s)"
         )
     })
 }
@@ -191,7 +191,10 @@ mod tests {
         let exits = [crossing(1.2, ds::DOWN), crossing(1.9, ds::UP)];
         assert_eq!(clogged(&s, &exits, open, 2.1, None), None);
         let m = clogged(&s, &exits, open, 1.2 + CLOG_TIME + 0.01, None).unwrap();
-        assert!(m.starts_with("clogged") && m.contains("t = 1.200 s"), "{m}");
+        assert!(
+            m.starts_with("no sphere left") && m.contains("t = 1.200 s"),
+            "{m}"
+        );
         assert!(clogged(&s, &[], open, open + CLOG_TIME + 0.01, None).is_some());
         assert_eq!(clogged(&s, &[], open, open + 0.5, None), None);
         // A window of 0.3 s from t = 1.5 s with no exit in it, closing at 1.8 s.

@@ -8,6 +8,7 @@ use super::timing::Timing;
 use crate::guard::GuardState;
 use crate::rng::Rng;
 use crate::scene::Scene;
+use crate::summary::Outcome;
 use dem_sampling as ds;
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
@@ -83,8 +84,8 @@ pub(super) struct Study {
     pub timing: Timing,
     /// What the fill left (its report and costs).
     pub fill: FillRecord,
-    /// Why the run stopped early (e.g. "clogged"), if it did.
-    pub status: Option<String>,
+    /// What ended the run other than its own end (a clog, the guard, an interrupt), if anything.
+    pub status: Option<Outcome>,
     /// The run-time guard's state and events.
     pub guard: GuardState,
     /// Which rule ended each phase.

@@ -64,7 +64,7 @@ impl Timing {
 
     /// The breakdown for `run.json`: each stage in seconds and as a fraction of `wall_time_s`,
     /// and `other_s` for the rest.
-    pub fn to_json(&self, wall_time_s: f64) -> serde_json::Value {
+    pub fn record(&self, wall_time_s: f64) -> crate::summary::TimingRecord {
         let w = wall_time_s.max(1e-300);
         let other = (wall_time_s - self.timed_s()).max(0.0);
         let stages = [
@@ -79,17 +79,14 @@ impl Timing {
             ("output", self.output_s),
             ("other", other),
         ];
-        let mut seconds = serde_json::Map::new();
-        let mut fraction = serde_json::Map::new();
-        for (k, v) in stages {
-            seconds.insert(format!("{k}_s"), v.into());
-            fraction.insert(k.into(), (v / w).into());
+        crate::summary::TimingRecord {
+            seconds: stages.iter().map(|&(k, v)| (format!("{k}_s"), v)).collect(),
+            fraction_of_wall: stages
+                .iter()
+                .map(|&(k, v)| (k.to_string(), v / w))
+                .collect(),
+            relocations_in_place: self.relocations_in_place,
+            relocations_rebuilt: self.relocations_rebuilt,
         }
-        serde_json::json!({
-            "seconds": seconds,
-            "fraction_of_wall": fraction,
-            "relocations_in_place": self.relocations_in_place,
-            "relocations_rebuilt": self.relocations_rebuilt,
-        })
     }
 }

@@ -16,6 +16,7 @@
 use super::{nan_as_json as nan_to_null, RunError};
 use crate::files;
 use crate::scene::Scene;
+use crate::summary::{finite, FluxDecomposition, ProfileSe, Term, WindowResults};
 use crate::tables::{self, Profiles};
 use arrow::record_batch::RecordBatch;
 use dem_sampling as ds;
@@ -220,74 +221,75 @@ impl WindowStats {
         self.crossings as i64 - 2 * self.upward as i64
     }
 
-    /// `run.json`'s `results` for this window (the keys that depend on the window; the run adds
-    /// `sqrt_2gR_m_s`, `steady_state` and `beverloo_w_kg_s`). NaN is null.
-    pub fn results_json(&self) -> serde_json::Value {
-        let profile_se = match self.batching {
-            Some(b) => json!({
-                "method": "batch means",
-                "batch_length_s": b.batch_len,
-                "v_batches": b.v_batches,
-                "phi_batches": b.phi_batches,
-            }),
-            None => json!({"method": "independent samples"}),
-        };
-        json!({
-            "w_kg_s": nan_to_null(self.w),
-            "w_se_kg_s": nan_to_null(self.w_se),
-            "w_down_only_kg_s": nan_to_null(self.w_down),
-            "upward_crossings": self.upward,
-            "w_block_length_s": nan_to_null(self.block_len),
-            "w_from_profiles_kg_s": nan_to_null(self.w_prof.0),
-            "w_from_profiles_se_kg_s": nan_to_null(self.w_prof.1),
-            "w_from_profiles_paper_prism_kg_s": nan_to_null(self.w_prof_paper.0),
-            "w_from_profiles_paper_prism_se_kg_s": nan_to_null(self.w_prof_paper.1),
-            "w_from_profiles_centred_prism_kg_s": nan_to_null(self.w_prof_centred.0),
-            "w_from_profiles_centred_prism_se_kg_s": nan_to_null(self.w_prof_centred.1),
-            "flux_decomposition": self.decomposition_json(),
-            "profile_se": profile_se,
-            "v0_m_s": nan_to_null(self.v0.0),
-            "v0_se_m_s": nan_to_null(self.v0.1),
-            "v0_source": if self.centre.is_some() { "measured: the net crossings of the innermost bins (flux-weighted), divided by the fitted shape's flux-weighted mean over them" } else { "none" },
-            "v0_pooled_m_s": nan_to_null(self.centre.map_or(f64::NAN, |c| c.pooled)),
-            "v0_pooled_se_m_s": nan_to_null(self.centre.map_or(f64::NAN, |c| c.pooled_se)),
-            "v0_pooled_r_max_m": nan_to_null(self.centre.map_or(f64::NAN, |c| c.r_max)),
-            "v0_shape_factor": nan_to_null(self.centre.map_or(f64::NAN, |c| c.shape_factor)),
-            "v0_nu_v": nan_to_null(self.centre.map_or(f64::NAN, |c| c.nu_v)),
-            "v0_nu_v_source": self.centre.map(|c| c.nu_source.as_str()),
-            "v0_nu_v_fit_chi2_dof": self.centre.and_then(|c| c.fit).map(|f| nan_to_null(if f.dof > 0 { f.chi2 / f.dof as f64 } else { f64::NAN })),
-            "phi0": nan_to_null(self.phi0.0),
-            "phi0_se": nan_to_null(self.phi0.1),
-            "packing_snapshots": self.packing_snapshots,
-        })
+    /// `run.json`'s `results` for this window: the keys that depend on the window (the run adds
+    /// `sqrt_2gR_m_s`, `steady_state` and `beverloo_w_kg_s`).
+    pub fn results(&self) -> WindowResults {
+        let profile_se = Some(match self.batching {
+            Some(b) => ProfileSe::BatchMeans {
+                batch_length_s: b.batch_len,
+                v_batches: b.v_batches as u64,
+                phi_batches: b.phi_batches as u64,
+            },
+            None => ProfileSe::IndependentSamples,
+        });
+        let centre =
+            |f: fn(&ds::CentreVelocity) -> f64| self.centre.as_ref().and_then(|c| finite(f(c)));
+        WindowResults {
+            w_kg_s: finite(self.w),
+            w_se_kg_s: finite(self.w_se),
+            w_down_only_kg_s: finite(self.w_down),
+            upward_crossings: self.upward as u64,
+            w_block_length_s: finite(self.block_len),
+            w_from_profiles_kg_s: finite(self.w_prof.0),
+            w_from_profiles_se_kg_s: finite(self.w_prof.1),
+            w_from_profiles_paper_prism_kg_s: finite(self.w_prof_paper.0),
+            w_from_profiles_paper_prism_se_kg_s: finite(self.w_prof_paper.1),
+            w_from_profiles_centred_prism_kg_s: finite(self.w_prof_centred.0),
+            w_from_profiles_centred_prism_se_kg_s: finite(self.w_prof_centred.1),
+            flux_decomposition: self.decomposition(),
+            profile_se,
+            v0_m_s: finite(self.v0.0),
+            v0_se_m_s: finite(self.v0.1),
+            v0_source: Some(if self.centre.is_some() { "measured: the net crossings of the innermost bins (flux-weighted), divided by the fitted shape's flux-weighted mean over them" } else { "none" }.into()),
+            v0_pooled_m_s: centre(|c| c.pooled),
+            v0_pooled_se_m_s: centre(|c| c.pooled_se),
+            v0_pooled_r_max_m: centre(|c| c.r_max),
+            v0_shape_factor: centre(|c| c.shape_factor),
+            v0_nu_v: centre(|c| c.nu_v),
+            v0_nu_v_source: self.centre.as_ref().map(|c| c.nu_source.as_str().to_string()),
+            v0_nu_v_fit_chi2_dof: self.centre.and_then(|c| c.fit).and_then(|f| finite(if f.dof > 0 { f.chi2 / f.dof as f64 } else { f64::NAN })),
+            phi0: finite(self.phi0.0),
+            phi0_se: finite(self.phi0.1),
+            packing_snapshots: self.packing_snapshots as u64,
+        }
     }
 
-    /// `run.json`'s `flux_decomposition`: every term with its batch-means SE, in kg/s; null
+    /// `run.json`'s `flux_decomposition`: every term with its batch-means SE, in kg/s; None
     /// without one.
-    fn decomposition_json(&self) -> serde_json::Value {
-        let Some(d) = &self.decomposition else {
-            return serde_json::Value::Null;
+    fn decomposition(&self) -> Option<FluxDecomposition> {
+        let d = self.decomposition.as_ref()?;
+        let term = |t: ds::Term| Term {
+            kg_s: finite(t.value),
+            se_kg_s: finite(t.se),
         };
-        let term =
-            |t: ds::Term| json!({"kg_s": nan_to_null(t.value), "se_kg_s": nan_to_null(t.se)});
-        json!({
-            "w_counted": term(d.w_counted),
-            "w_paper_estimate": term(d.w_paper),
-            "w_centred_estimate": term(d.w_centred),
-            "position": term(d.position),
-            "weighting": term(d.weighting),
-            "correlation": term(d.correlation),
-            "residual": term(d.residual),
+        Some(FluxDecomposition {
+            w_counted: term(d.w_counted),
+            w_paper_estimate: term(d.w_paper),
+            w_centred_estimate: term(d.w_centred),
+            position: term(d.position),
+            weighting: term(d.weighting),
+            correlation: term(d.correlation),
+            residual: term(d.residual),
             // Public sign convention: v negative downwards, so cov(φ, v_z) = −cov(φ, u).
-            "covariance_per_bin": d.covariance.iter().map(|c| nan_to_null(-c)).collect::<Vec<_>>(),
-            "phi_plane_per_bin": d.phi_plane.iter().map(|&p| nan_to_null(p)).collect::<Vec<_>>(),
-            "intervals": d.intervals,
-            "batches": d.batches,
-            "interval_s": self.correlation_interval,
+            covariance_per_bin: d.covariance.iter().map(|c| finite(-c)).collect(),
+            phi_plane_per_bin: d.phi_plane.iter().map(|&p| finite(p)).collect(),
+            intervals: d.intervals as u64,
+            batches: d.batches as u64,
+            interval_s: self.correlation_interval,
         })
     }
 
-    /// Everything of this window for the Python side: [`Self::results_json`] plus the window,
+    /// Everything of this window for the Python side: [`Self::results`] plus the window,
     /// the crossing counts, `v0_bins`, the small-window blocking (`w_se_few_crossings_kg_s`,
     /// `w_block_length_few_crossings_s`, `w_base_blocks_few_crossings`, null unless the window
     /// holds 4 to 63 crossings) and the `profiles` columns.
@@ -305,7 +307,7 @@ impl WindowStats {
             "w_se_few_crossings_kg_s": few.map(|b| nan_to_null(b.se)),
             "w_block_length_few_crossings_s": few.map(|b| nan_to_null(b.block_len)),
             "w_base_blocks_few_crossings": few.map(|b| b.levels.first().map_or(0, |l| l.n_blocks)),
-            "results": self.results_json(),
+            "results": self.results(),
             "profiles": {
                 "edges": arr(&p.edges),
                 "v_mean": arr(&p.v_mean),

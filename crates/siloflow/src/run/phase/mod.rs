@@ -15,8 +15,8 @@
 mod discharge;
 mod filling;
 
+use super::finish::Sampler;
 use super::study::Study;
-use super::summary::Sampler;
 use super::RunError;
 use crate::scene::{FillStage, Scene};
 use dem_core::Simulation;

@@ -9,13 +9,19 @@
 use super::phase::Window;
 use super::study::{times_and_directions, SnapshotRec, Study};
 use super::window::{window_stats, PhiSnapshot, WindowInput, WindowScene};
-use super::{arrow_err, nan_as_json as nan_to_null, RunError};
+use super::{arrow_err, RunError};
 use crate::files;
+use crate::guard::GuardSection;
+use crate::guard::GuardState;
 use crate::scene::Scene;
+use crate::summary::{
+    finite, EnergyAtEnd, EnergyBudget, ErrorBudget, FillSummary, GuardRecord, Outcome,
+    PhaseWallTimes, Phases, Results, RunStatus, RunSummary, Steadiness, SteadinessFlag,
+    SteadyState, WindowSteadiness, FORMAT,
+};
 use crate::tables::{self, PackingSnapshot};
 use dem_core::Simulation;
 use dem_sampling as ds;
-use serde_json::json;
 use std::path::Path;
 
 /// The outlet plane and, with an outlet, the prisms and radial bins.
@@ -151,7 +157,7 @@ pub struct Finished<'a> {
 }
 
 /// Analyses the sampling window, writes the tables and `run.json`, and returns the summary.
-pub fn finish(scene: &Scene, f: &Finished<'_>, out: &Path) -> Result<serde_json::Value, RunError> {
+pub fn finish(scene: &Scene, f: &Finished<'_>, out: &Path) -> Result<RunSummary, RunError> {
     let (st, sim, threads, complete) = (f.study, f.sim, f.threads, f.complete);
     let mass = scene.sphere_mass();
     let now = sim.time();
@@ -179,7 +185,6 @@ pub fn finish(scene: &Scene, f: &Finished<'_>, out: &Path) -> Result<serde_json:
     let profiles = &ws.profiles;
     // Flow series over the whole discharge, and the steady-state check.
     let mut flow = Vec::new();
-    let mut steady = serde_json::Value::Null;
     let mut steady_state = None;
     let t_open = f.window.opened.unwrap_or(f64::NAN);
     if opened && now - t_open >= scene.sampling.flow_interval {
@@ -194,23 +199,12 @@ pub fn finish(scene: &Scene, f: &Finished<'_>, out: &Path) -> Result<serde_json:
             scene.sampling.flow_interval,
         )?;
         if flow.len() >= ds::SteadyCriteria::default().min_intervals {
-            if let Ok(s) = ds::steady_state(&flow, &ds::SteadyCriteria::default()) {
-                steady_state = Some(s);
-                steady = json!({
-                    "steady": s.steady,
-                    "detected_start_time_s": s.start_time,
-                    "sampling_starts_after_transient": t_sample >= s.start_time,
-                    "mean_w_kg_s": s.mean_w,
-                    "se_w_kg_s": s.se_w,
-                    "slope_kg_s2": s.slope,
-                    "slope_se_kg_s2": s.slope_se,
-                });
-            }
+            steady_state = ds::steady_state(&flow, &ds::SteadyCriteria::default()).ok();
         }
     }
-    let steadiness = steadiness_json(
+    let steadiness = steadiness(
         scene,
-        &Steadiness {
+        &SteadinessInput {
             transient_ended_by: st.log.transient.as_deref(),
             series: steady_state.as_ref(),
             window: if opened && t_sample.is_finite() && t_end > t_sample {
@@ -266,119 +260,167 @@ pub fn finish(scene: &Scene, f: &Finished<'_>, out: &Path) -> Result<serde_json:
         ids.dedup();
         ids.len()
     };
-    let mut results = ws.results_json();
-    if let serde_json::Value::Object(m) = &mut results {
-        m.insert(
-            "sqrt_2gR_m_s".into(),
-            json!((2.0 * g * scene.outlet.radius).sqrt()),
-        );
-        m.insert("steady_state".into(), steady);
-        let scale = (2.0 * g * scene.outlet.radius).sqrt();
-        let ratio = v0.0.abs() / scale;
-        m.insert("v0_over_sqrt_2gR".into(), json!(nan_to_null(ratio)));
-        m.insert(
-            "v0_within_10pct_of_sqrt_2gR".into(),
-            if ratio.is_finite() {
-                json!((ratio - 1.0).abs() <= 0.10)
-            } else {
-                serde_json::Value::Null
-            },
-        );
-        m.insert("beverloo_w_kg_s".into(), json!(d.beverloo_w));
-    }
-    let summary = json!({
-        "siloflow_version": env!("CARGO_PKG_VERSION"),
-        "build": crate::provenance::build_json(),
-        "complete": complete,
-        "status": st.status.clone().unwrap_or_else(|| if complete { "finished".into() } else { "stopped early (--until); continue with --resume".into() }),
-        "scene": serde_json::to_value(scene).map_err(|e| RunError::Failed(e.to_string()))?,
-        "seed": scene.run.seed,
-        "threads": threads,
-        "wall_time_s": st.wall_time,
-        "particle_steps": st.particle_steps,
-        "particle_steps_per_s": st.particle_steps / st.wall_time.max(1e-9),
-        "timing": st.timing.to_json(st.wall_time),
-        "simulated_time_s": now,
-        "t_open_s": f.window.opened,
-        "sampling_window_s": [nan_to_null(t_sample), nan_to_null(t_end)],
-        "phases": {
-            "fill_stages": st.log.fill,
-            "transient_ended_by": st.log.transient,
-            "sampling_ended_by": st.log.sampling,
-            "wall_time_s": {
-                "fill": st.log.wall_fill_s,
-                "transient": st.log.wall_transient_s,
-                "sampling": st.log.wall_sampling_s,
-            },
-            "discharge_particle_steps_per_s": nan_to_null(if opened {
-                (now - t_open) / scene.run.dt * scene.particles.count as f64
-                    / (st.log.wall_transient_s + st.log.wall_sampling_s)
-            } else {
-                f64::NAN
-            }),
-        },
-        "fill": st.fill.report,
-        "opened_from": st.from.as_ref().map(|p| p.display().to_string()),
-        "fill_wall_time_s": st.fill.wall_time,
-        "fill_particle_steps": st.fill.particle_steps,
-        "crossings_in_window": ws.crossings,
-        "upward_crossings_in_window": ws.upward,
-        "net_crossings_in_window": ws.net_crossings(),
-        "reinsertions": st.reinsertions,
-        "particles_at_end": sim.particles().len(),
-        "distinct_ids_at_end": distinct_ids,
-        "results": results,
-        "steadiness": steadiness,
-        "error_budget": {
-            "dt_over_tc": d.t_c_pp.map(|tc| scene.run.dt / tc),
-            "steps_per_contact": d.steps_per_contact,
-            "max_overlap_over_radius": st.max_overlap_ratio,
-            "w_relative_se": nan_to_null(w_se / w),
-            "v0_relative_se": nan_to_null(v0.1 / v0.0.abs()),
-            "phi0_relative_se": nan_to_null(phi0.1 / phi0.0),
-            "energy": {
-                "first_check_j": st.guard.initial_energy.map(nan_to_null),
-                "injected_by_reinsertion_j": st.guard.injected,
-                "at_end_j": nan_to_null(e.total()),
-                "dissipated_j": st.guard.initial_energy.map(|e0| nan_to_null(e0 + st.guard.injected - e.total())),
-                "largest_unexplained_growth_j": st.guard.max_unexplained_growth,
-                "elastic_over_kinetic_at_end": nan_to_null((e.elastic_normal + e.elastic_tangential) / (e.kinetic_translational + e.kinetic_rotational)),
-            },
-        },
-        "guard": st.guard.to_json(&scene.guard),
-        "energy_at_end": {
-            "kinetic_j": e.kinetic_translational + e.kinetic_rotational,
-            "gravitational_j": e.gravitational,
-            "elastic_j": e.elastic_normal + e.elastic_tangential,
-        },
+    let scale = (2.0 * g * scene.outlet.radius).sqrt();
+    let ratio = finite(v0.0.abs() / scale);
+    let results = Results {
+        window: ws.results(),
+        sqrt_2g_r_m_s: finite(scale),
+        v0_over_sqrt_2g_r: ratio,
+        v0_within_10pct_of_sqrt_2g_r: ratio.map(|r| (r - 1.0).abs() <= 0.10),
+        beverloo_w_kg_s: finite(d.beverloo_w),
+        steady_state: steady_state.map(|s| SteadyState {
+            steady: s.steady,
+            detected_start_time_s: finite(s.start_time),
+            sampling_starts_after_transient: t_sample >= s.start_time,
+            mean_w_kg_s: finite(s.mean_w),
+            se_w_kg_s: finite(s.se_w),
+            slope_kg_s2: finite(s.slope),
+            slope_se_kg_s2: finite(s.slope_se),
+        }),
+    };
+    let kinetic = e.kinetic_translational + e.kinetic_rotational;
+    let elastic = e.elastic_normal + e.elastic_tangential;
+    let outcome = st.status.clone().unwrap_or_else(|| {
+        if complete {
+            Outcome::new(RunStatus::Finished, None)
+        } else {
+            Outcome::new(
+                RunStatus::StoppedEarly,
+                Some("continue with --resume".into()),
+            )
+        }
     });
-    files::write_json(&out.join("run.json"), &summary)?;
+    let summary = RunSummary {
+        format: FORMAT,
+        siloflow_version: env!("CARGO_PKG_VERSION").into(),
+        build: crate::provenance::build(),
+        complete,
+        status: outcome.status,
+        status_detail: outcome.detail,
+        scene: serde_json::to_value(scene).map_err(|e| RunError::Failed(e.to_string()))?,
+        seed: scene.run.seed,
+        threads,
+        wall_time_s: st.wall_time,
+        particle_steps: st.particle_steps,
+        particle_steps_per_s: st.particle_steps / st.wall_time.max(1e-9),
+        timing: st.timing.record(st.wall_time),
+        simulated_time_s: now,
+        t_open_s: f.window.opened,
+        sampling_window_s: [finite(t_sample), finite(t_end)],
+        phases: Phases {
+            fill_stages: st.log.fill.clone(),
+            transient_ended_by: st.log.transient.clone(),
+            sampling_ended_by: st.log.sampling.clone(),
+            wall_time_s: PhaseWallTimes {
+                fill: st.log.wall_fill_s,
+                transient: st.log.wall_transient_s,
+                sampling: st.log.wall_sampling_s,
+            },
+            discharge_particle_steps_per_s: if opened {
+                finite(
+                    (now - t_open) / scene.run.dt * scene.particles.count as f64
+                        / (st.log.wall_transient_s + st.log.wall_sampling_s),
+                )
+            } else {
+                None
+            },
+        },
+        fill: fill_report(&st.fill.report)?,
+        opened_from: st.from.as_ref().map(|p| p.display().to_string()),
+        fill_wall_time_s: st.fill.wall_time,
+        fill_particle_steps: st.fill.particle_steps,
+        crossings_in_window: ws.crossings as u64,
+        upward_crossings_in_window: ws.upward as u64,
+        net_crossings_in_window: ws.net_crossings(),
+        reinsertions: st.reinsertions,
+        particles_at_end: sim.particles().len() as u64,
+        distinct_ids_at_end: distinct_ids as u64,
+        results,
+        steadiness: Some(steadiness),
+        error_budget: Some(ErrorBudget {
+            dt_over_tc: d.t_c_pp.map(|tc| scene.run.dt / tc),
+            steps_per_contact: finite(d.steps_per_contact),
+            max_overlap_over_radius: st.max_overlap_ratio,
+            w_relative_se: finite(w_se / w),
+            v0_relative_se: finite(v0.1 / v0.0.abs()),
+            phi0_relative_se: finite(phi0.1 / phi0.0),
+            energy: EnergyBudget {
+                first_check_j: st.guard.initial_energy.and_then(finite),
+                injected_by_reinsertion_j: st.guard.injected,
+                at_end_j: finite(e.total()),
+                dissipated_j: st
+                    .guard
+                    .initial_energy
+                    .and_then(|e0| finite(e0 + st.guard.injected - e.total())),
+                largest_unexplained_growth_j: st.guard.max_unexplained_growth,
+                elastic_over_kinetic_at_end: finite(elastic / kinetic),
+            },
+        }),
+        guard: Some(guard_record(&st.guard, &scene.guard)),
+        energy_at_end: Some(EnergyAtEnd {
+            kinetic_j: finite(kinetic),
+            gravitational_j: finite(e.gravitational),
+            elastic_j: finite(elastic),
+        }),
+    };
+    files::write_json(&out.join("run.json"), &summary.to_json())?;
     Ok(summary)
 }
 
+/// The fill report a study carries as JSON (null: not settled), typed.
+fn fill_report(v: &serde_json::Value) -> Result<Option<crate::run::fill::FillReport>, RunError> {
+    serde_json::from_value(v.clone())
+        .map_err(|e| RunError::Failed(format!("the fill report does not read back: {e}")))
+}
+
+/// The guard's settings and what it saw.
+fn guard_record(g: &GuardState, cfg: &GuardSection) -> GuardRecord {
+    GuardRecord {
+        interval_steps: cfg.interval_steps,
+        max_overlap: cfg.max_overlap,
+        on_overlap: cfg.on_overlap,
+        energy_growth: cfg.energy_growth,
+        on_energy_growth: cfg.on_energy_growth,
+        checks: g.checks,
+        events: g.events.clone(),
+    }
+}
+
 /// The summary of `siloflow fill` (`fill.json`): the report, the stages and the costs.
-pub fn fill_json(
+pub fn fill_summary(
     scene: &Scene,
     st: &Study,
     sim: &Simulation,
     threads: usize,
     complete: bool,
-) -> serde_json::Value {
-    json!({
-        "siloflow_version": env!("CARGO_PKG_VERSION"),
-        "build": crate::provenance::build_json(),
-        "complete": complete,
-        "status": st.status.clone().unwrap_or_else(|| if complete { "settled".into() } else { "stopped early (--until); continue with siloflow fill --resume".into() }),
-        "seed": scene.run.seed,
-        "threads": threads,
-        "simulated_time_s": sim.time(),
-        "wall_time_s": st.wall_time,
-        "particle_steps": st.particle_steps,
-        "particle_steps_per_s": st.particle_steps / st.wall_time.max(1e-9),
-        "stages": st.log.fill,
-        "timing": st.timing.to_json(st.wall_time),
-        "report": st.fill.report,
-        "guard": st.guard.to_json(&scene.guard),
+) -> Result<FillSummary, RunError> {
+    let outcome = st.status.clone().unwrap_or_else(|| {
+        if complete {
+            Outcome::new(RunStatus::Settled, None)
+        } else {
+            Outcome::new(
+                RunStatus::StoppedEarly,
+                Some("continue with siloflow fill --resume".into()),
+            )
+        }
+    });
+    Ok(FillSummary {
+        format: FORMAT,
+        siloflow_version: env!("CARGO_PKG_VERSION").into(),
+        build: crate::provenance::build(),
+        complete,
+        status: outcome.status,
+        status_detail: outcome.detail,
+        seed: scene.run.seed,
+        threads,
+        simulated_time_s: sim.time(),
+        wall_time_s: st.wall_time,
+        particle_steps: st.particle_steps,
+        particle_steps_per_s: st.particle_steps / st.wall_time.max(1e-9),
+        stages: st.log.fill.clone(),
+        timing: st.timing.record(st.wall_time),
+        report: fill_report(&st.fill.report)?,
+        guard: Some(guard_record(&st.guard, &scene.guard)),
     })
 }
 
@@ -386,7 +428,7 @@ pub fn fill_json(
 pub const STEADY_Z: f64 = 2.0;
 
 /// What the steadiness flags are read from.
-struct Steadiness<'a> {
+struct SteadinessInput<'a> {
     /// Why the transient ended (`phases.transient_ended_by`).
     transient_ended_by: Option<&'a str>,
     /// The steadiness test of the whole flow series since the opening.
@@ -431,53 +473,51 @@ fn window_series(
 ///   the halves test at z = [`STEADY_Z`]; `window_too_short`: it has fewer than 4 intervals;
 /// * `series_not_steady`: the test of the whole series since the opening fails;
 ///   `steady_start_after_sampling`: its truncation point lies after the sampling began.
-fn steadiness_json(scene: &Scene, s: &Steadiness<'_>) -> serde_json::Value {
-    let mut flags: Vec<&str> = Vec::new();
+fn steadiness(scene: &Scene, s: &SteadinessInput<'_>) -> Steadiness {
+    let mut flags = Vec::new();
     let at_bound = !scene.discharge.fixed_windows
         && s.transient_ended_by
             .is_some_and(|w| w.starts_with("upper bound"));
     if at_bound {
-        flags.push("transient_at_bound");
+        flags.push(SteadinessFlag::TransientAtBound);
     }
     match &s.window {
         Some(w) => {
             if !w.slope_ok {
-                flags.push("window_slope");
+                flags.push(SteadinessFlag::WindowSlope);
             }
             if !w.halves_ok {
-                flags.push("window_halves");
+                flags.push(SteadinessFlag::WindowHalves);
             }
         }
-        None => flags.push("window_too_short"),
+        None => flags.push(SteadinessFlag::WindowTooShort),
     }
     if let Some(ss) = s.series {
         if !ss.steady {
-            flags.push("series_not_steady");
+            flags.push(SteadinessFlag::SeriesNotSteady);
         }
         if s.t_sample < ss.start_time {
-            flags.push("steady_start_after_sampling");
+            flags.push(SteadinessFlag::SteadyStartAfterSampling);
         }
     }
-    let window = s.window.map(|w| {
-        json!({
-            "intervals": w.stats.n_intervals,
-            "slope_kg_s2": nan_to_null(w.stats.slope),
-            "slope_se_kg_s2": nan_to_null(w.stats.slope_se),
-            "slope_z": nan_to_null(w.slope_z),
-            "halves_difference_kg_s": nan_to_null(w.stats.first_half_mean - w.stats.second_half_mean),
-            "halves_se_kg_s": nan_to_null(w.stats.first_half_se.hypot(w.stats.second_half_se)),
-            "halves_z": nan_to_null(w.halves_z),
-        })
+    let window = s.window.map(|w| WindowSteadiness {
+        intervals: w.stats.n_intervals as u64,
+        slope_kg_s2: finite(w.stats.slope),
+        slope_se_kg_s2: finite(w.stats.slope_se),
+        slope_z: finite(w.slope_z),
+        halves_difference_kg_s: finite(w.stats.first_half_mean - w.stats.second_half_mean),
+        halves_se_kg_s: finite(w.stats.first_half_se.hypot(w.stats.second_half_se)),
+        halves_z: finite(w.halves_z),
     });
-    json!({
-        "z": STEADY_Z,
-        "min_intervals": ds::SteadyCriteria::default().min_intervals,
-        "fixed_windows": scene.discharge.fixed_windows,
-        "flags": flags,
-        "flagged": !flags.is_empty(),
-        "transient_at_bound": at_bound,
-        "window": window,
-        "series_steady": s.series.map(|x| x.steady),
-        "series_steady_start_s": s.series.map(|x| nan_to_null(x.start_time)),
-    })
+    Steadiness {
+        z: STEADY_Z,
+        min_intervals: ds::SteadyCriteria::default().min_intervals as u64,
+        fixed_windows: scene.discharge.fixed_windows,
+        flagged: !flags.is_empty(),
+        flags,
+        transient_at_bound: at_bound,
+        window,
+        series_steady: s.series.map(|x| x.steady),
+        series_steady_start_s: s.series.and_then(|x| finite(x.start_time)),
+    }
 }
