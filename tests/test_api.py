@@ -20,7 +20,7 @@ def test_documented_snippet_runs_as_written(tmp_path, monkeypatch):
     positions = np.array([[0.3, 0.0, 0.05], [0.0, 0.3, 0.05]])
     mat = sf.Material(density=7520.0, kn=1e8, kt_over_kn=2 / 7, restitution=0.9,
                       friction=0.5, gamma_t_over_gamma_n=1 / 3, clip_attraction=False)
-    scene = sf.Scene(material=mat, dt=1e-6, gravity=(0.0, 0.0, -10.0),
+    scene = sf.SceneConfig(material=mat, dt=1e-6, gravity=(0.0, 0.0, -10.0),
                      orientations=False)                # generic scene, no walls yet
     scene.add_plane(point=(0, 0, 0), normal=(0, 0, 1))   # normal points to the free side
     scene.add_cylinder(radius=0.5)                      # vertical, axis through the origin
@@ -51,7 +51,7 @@ def test_documented_snippet_runs_as_written(tmp_path, monkeypatch):
 
 def test_wall_contacts_report_the_wall_codes():
     mat = sf.Material(restitution=0.5, friction=0.0)
-    scene = sf.Scene(mat, dt=1e-6)
+    scene = sf.SceneConfig(mat, dt=1e-6)
     scene.add_plane(point=(0, 0, 0), normal=(0, 0, 1))
     scene.add_cylinder(radius=0.1)
     scene.add_orifice_plate(z=0.5, hole_radius=0.02)
@@ -68,7 +68,7 @@ def test_wall_contacts_report_the_wall_codes():
 
 def test_orientations_are_output_only_when_tracked():
     for orient in (False, True):
-        scene = sf.Scene(sf.Material(), dt=1e-6, orientations=orient)
+        scene = sf.SceneConfig(sf.Material(), dt=1e-6, orientations=orient)
         sim = sf.Simulation(scene)
         sim.add_particles([[0, 0, 0]], radius=0.01, angular_velocities=[[0.0, 0.0, 10.0]])
         sim.step(1000)
@@ -126,3 +126,13 @@ def test_replace_and_check(micro_silo):
         micro_silo.replace({"run.dtt": 1e-6})
     with pytest.raises(ValueError, match="run.dt"):
         micro_silo.replace({"run.dt": -1.0})
+
+
+def test_the_engine_configuration_has_the_engines_name_and_the_old_one_warns():
+    # One name per layer in both languages: SceneConfig is the engine's configuration
+    # (dem_core::SceneConfig), Silo the study's scene (siloflow::scene::Silo).
+    assert sf.SceneConfig.__name__ == "SceneConfig"
+    with pytest.warns(DeprecationWarning, match="use siloflow.SceneConfig"):
+        assert sf.Scene is sf.SceneConfig
+    with pytest.raises(AttributeError):
+        sf.NoSuchName  # noqa: B018

@@ -10,7 +10,7 @@ import siloflow as sf
 
 
 def _sim(n: int = 50, orientations: bool = False) -> sf.Simulation:
-    scene = sf.Scene(sf.Material(), dt=1e-6, orientations=orientations)
+    scene = sf.SceneConfig(sf.Material(), dt=1e-6, orientations=orientations)
     sim = sf.Simulation(scene)
     rng = np.random.default_rng(0)
     x = np.stack([np.arange(n) * 0.05, rng.uniform(0, 1, n), rng.uniform(0, 1, n)], axis=1)

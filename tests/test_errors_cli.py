@@ -25,10 +25,10 @@ def test_material_errors_name_field_value_and_range():
 
 def test_scene_and_particle_errors():
     with pytest.raises(ValueError, match=r"invalid dt"):
-        sf.Scene(sf.Material(), dt=0.0)
+        sf.SceneConfig(sf.Material(), dt=0.0)
     with pytest.raises(ValueError, match=r"gravity"):
-        sf.Scene(sf.Material(), dt=1e-6, gravity=(0.0, math.inf, 0.0))
-    scene = sf.Scene(sf.Material(), dt=1e-6)
+        sf.SceneConfig(sf.Material(), dt=1e-6, gravity=(0.0, math.inf, 0.0))
+    scene = sf.SceneConfig(sf.Material(), dt=1e-6)
     with pytest.raises(ValueError, match=r"plane.normal"):
         scene.add_plane(point=(0, 0, 0), normal=(0, 0, 0))
     with pytest.raises(ValueError, match=r"cylinder.radius"):
@@ -51,7 +51,7 @@ def test_scene_and_particle_errors():
 
 def test_too_large_time_step_is_refused_before_the_run():
     # Paper spheres: t_c ≈ 7.7e-5 s; dt = 1e-4 s resolves no contact.
-    scene = sf.Scene(sf.Material(), dt=1e-4)
+    scene = sf.SceneConfig(sf.Material(), dt=1e-4)
     sim = sf.Simulation(scene)
     with pytest.raises(ValueError, match=r"dt"):
         sim.add_particles([[0, 0, 0]], radius=1 / 64)

@@ -32,7 +32,7 @@ DT = 1e-6
 
 def _impact(e: float, wall: bool):
     mat = sf.Material(restitution=e, friction=0.5)
-    scene = sf.Scene(mat, dt=DT, gravity=(0.0, 0.0, 0.0))
+    scene = sf.SceneConfig(mat, dt=DT, gravity=(0.0, 0.0, 0.0))
     v0 = 1.0
     gap = 0.5 * v0 * DT + 1e-9
     if wall:
@@ -82,7 +82,7 @@ def _slope_acceleration(theta_deg: float, mu: float) -> float:
     th = math.radians(theta_deg)
     g = 10.0
     mat = sf.Material(restitution=0.9, friction=mu)
-    scene = sf.Scene(mat, dt=DT, gravity=(g * math.sin(th), 0.0, -g * math.cos(th)))
+    scene = sf.SceneConfig(mat, dt=DT, gravity=(g * math.sin(th), 0.0, -g * math.cos(th)))
     scene.add_plane(point=(0, 0, 0), normal=(0, 0, 1))
     sim = sf.Simulation(scene)
     m = mat.sphere_mass(R)
@@ -113,7 +113,7 @@ def test_sphere_slides_above_the_threshold(theta, mu):
 
 def test_free_fall_is_exact_and_momentum_is_reported():
     # A soft material so that dt = 1e-4 s still resolves a contact (the check applies anyway).
-    scene = sf.Scene(sf.Material(kn=1e4), dt=1e-4)
+    scene = sf.SceneConfig(sf.Material(kn=1e4), dt=1e-4)
     sim = sf.Simulation(scene)
     sim.add_particles([[0, 0, 1.0]], radius=R, velocities=[[1.0, 0, 2.0]])
     sim.step(1000)

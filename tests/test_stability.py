@@ -25,7 +25,7 @@ def test_non_finite_material_parameters_are_refused(field, bad):
 
 @pytest.mark.parametrize("what", ["positions", "velocities", "angular_velocities", "radius"])
 def test_non_finite_particle_values_are_refused(what):
-    sim = sf.Simulation(sf.Scene(sf.Material(), dt=1e-6))
+    sim = sf.Simulation(sf.SceneConfig(sf.Material(), dt=1e-6))
     kw = {"positions": [[0.0, 0.0, 0.0]], "radius": R}
     if what == "radius":
         kw["radius"] = math.inf
@@ -47,7 +47,7 @@ def _dense_block(n_side: int = 5, overlap: float = 0.3) -> np.ndarray:
 
 def test_dense_initial_overlaps_are_refused_or_relaxed():
     mat = sf.Material(kn=1e6, restitution=0.5)
-    scene = sf.Scene(mat, dt=1e-5, gravity=(0.0, 0.0, 0.0))
+    scene = sf.SceneConfig(mat, dt=1e-5, gravity=(0.0, 0.0, 0.0))
     sim = sf.Simulation(scene)
     x = _dense_block()
     with pytest.raises(ValueError, match=r"overlap = 0\.3000 of the smaller radius, allowed <= 0\.05"):
@@ -74,7 +74,7 @@ def test_a_nan_during_the_run_stops_it_naming_particle_and_step():
     # A legitimate but absurd input: a sphere of radius 2 m spinning at 1e308 rad/s on a
     # frictional plane. Its surface speed ω r overflows, the first force evaluation is NaN, and
     # the engine's periodic scan (every 100 steps) stops the run.
-    scene = sf.Scene(sf.Material(), dt=1e-3)
+    scene = sf.SceneConfig(sf.Material(), dt=1e-3)
     scene.add_plane(point=(0, 0, 0), normal=(0, 0, 1))
     sim = sf.Simulation(scene)
     sim.add_particles([[10.0, 0, 0.5]], radius=0.5)
@@ -93,7 +93,7 @@ def test_very_stiff_contact_keeps_its_restitution():
     m = mat.sphere_mass(R)
     _, t_c, _ = mat.contact_times(m)
     dt = t_c / 50
-    scene = sf.Scene(mat, dt=dt, gravity=(0.0, 0.0, 0.0))
+    scene = sf.SceneConfig(mat, dt=dt, gravity=(0.0, 0.0, 0.0))
     scene.add_plane(point=(0, 0, 0), normal=(0, 0, 1))
     sim = sf.Simulation(scene)
     sim.add_particles([[0, 0, R + 0.5 * dt]], radius=R, velocities=[[0, 0, -1.0]])
@@ -112,7 +112,7 @@ def test_fast_impact_on_the_plate_does_not_tunnel(speed):
     m = mat.sphere_mass(R)
     _, t_c, _ = mat.contact_times(m)
     dt = t_c / 50
-    scene = sf.Scene(mat, dt=dt, gravity=(0.0, 0.0, 0.0))
+    scene = sf.SceneConfig(mat, dt=dt, gravity=(0.0, 0.0, 0.0))
     scene.add_orifice_plate(z=0.0, hole_radius=0.05)
     sim = sf.Simulation(scene)
     sim.add_particles([[0.2, 0.0, R + 0.5 * speed * dt]], radius=R, velocities=[[0, 0, -speed]])

@@ -3,7 +3,7 @@
 The engine lives in the compiled module :mod:`siloflow._core`; this package adds the Pythonic
 layer:
 
-* :class:`Material`, :class:`Scene` and :class:`Simulation` for generic scenes (planes,
+* :class:`Material`, :class:`SceneConfig` and :class:`Simulation` for generic scenes (planes,
   cylinders, plates with a hole, explicit particles), e.g. single-contact experiments;
 * :class:`Silo`, :class:`Settled` and :class:`Run` for the paper's study from the same TOML
   scenes as the ``siloflow run`` command (:class:`Run` is also the run directory that
@@ -23,10 +23,13 @@ field's ``unit`` metadata.
 
 from __future__ import annotations
 
+import warnings
+from typing import Any
+
 # siloflow.converge is the convergence study's package; it can be called like its function,
 # ``siloflow.converge(scene, out, ...)``. contact_study is its single-contact study.
 from siloflow import converge, summary
-from siloflow._core import Material, Scene, __version__, contact_time, schemas
+from siloflow._core import Material, SceneConfig, __version__, contact_time, schemas
 from siloflow.converge import contact_study
 from siloflow.silo import Run, Settled, Silo
 from siloflow.simulation import Simulation
@@ -41,7 +44,7 @@ __all__ = [
     "Run",
     "RunStatus",
     "RunSummary",
-    "Scene",
+    "SceneConfig",
     "Settled",
     "Silo",
     "Simulation",
@@ -53,3 +56,12 @@ __all__ = [
     "summary",
     "sweep",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    # Former names, kept as deprecated aliases: ``Scene`` is the engine's configuration, which
+    # the engine and the Rust crates call ``SceneConfig`` (the silo study's scene is ``Silo``).
+    if name == "Scene":
+        warnings.warn("siloflow.Scene is deprecated: use siloflow.SceneConfig", DeprecationWarning, stacklevel=2)
+        return SceneConfig
+    raise AttributeError(f"module 'siloflow' has no attribute {name!r}")

@@ -9,7 +9,7 @@ __all__ = [
     "BLOCKING_MIN_BLOCKS",
     "SUMMARY_FORMAT",
     "Material",
-    "Scene",
+    "SceneConfig",
     "Silo",
     "Simulation",
     "__version__",
@@ -68,7 +68,7 @@ class Material:
     def contact_times(self, m_eff: float) -> tuple[float, Optional[float], float]: ...
 
 @final
-class Scene:
+class SceneConfig:
     """Material, time step (s), gravity (m/s²) and walls of a generic scene."""
 
     def __new__(
@@ -79,7 +79,7 @@ class Scene:
         orientations: bool = False,
         skin_fraction: float = 0.1,
         sort_interval: int = 1000,
-    ) -> Scene: ...
+    ) -> SceneConfig: ...
     def add_plane(self, point: tuple[float, float, float], normal: tuple[float, float, float]) -> None: ...
     def add_cylinder(self, radius: float, center: tuple[float, float] = (0.0, 0.0)) -> None: ...
     def add_orifice_plate(self, z: float, hole_radius: float, center: tuple[float, float] = (0.0, 0.0)) -> None: ...
@@ -95,7 +95,7 @@ class Scene:
 
 @final
 class Simulation:
-    def __new__(cls, scene: Scene, threads: int = 1, seed: int = 0) -> Simulation: ...
+    def __new__(cls, scene: SceneConfig, threads: int = 1, seed: int = 0) -> Simulation: ...
     def _add_particles(
         self,
         n: int,

@@ -27,14 +27,14 @@ def _vectors(name: str, value: Optional[ArrayLike], n: int) -> np.ndarray:
 
 
 class Simulation:
-    """A running simulation of a :class:`siloflow.Scene`.
+    """A running simulation of a :class:`siloflow.SceneConfig`.
 
     ``threads`` worker threads step the engine (results are bit-identical for any count);
     ``seed`` is kept with the simulation for the caller's own random choices (the engine's
     steps are deterministic and draw no random numbers).
     """
 
-    def __init__(self, scene: _core.Scene, threads: int = 1, seed: int = 0) -> None:
+    def __init__(self, scene: _core.SceneConfig, threads: int = 1, seed: int = 0) -> None:
         self._sim = _core.Simulation(scene, threads=threads, seed=seed)
         self.scene = scene
 

@@ -10,7 +10,7 @@
 //! * Long calls (`Simulation.step`, `Silo.run`, `cli`) poll for Ctrl-C: `step` returns between
 //!   chunks of steps, `run` stops at the next step with a checkpoint.
 //!
-//! One file per class: `material.rs` (`Material`), `scene.rs` (`Scene`), `simulation.rs`
+//! One file per class: `material.rs` (`Material`), `scene.rs` (`SceneConfig`), `simulation.rs`
 //! (`Simulation`), `silo.rs` (`Silo` and the command line); `analysis.rs` holds the functions over
 //! a run's tables, `convert.rs` the checks and conversions at the boundary, `summary.rs` the reader of `run.json`
 //! and `fill.json`.

@@ -1,4 +1,5 @@
-//! `Scene`: a generic engine scene (material, time step, gravity, walls).
+//! `SceneConfig`: the engine's configuration of a generic scene (material, time step, gravity,
+//! walls), the engine's `dem_core::SceneConfig`.
 
 use crate::convert::{value_error, vec3};
 use crate::material::PyMaterial;
@@ -8,7 +9,7 @@ use pyo3::types::PyDict;
 
 /// A generic scene: material, time step, gravity and walls (particles are added to a
 /// `Simulation`).
-#[pyclass(name = "Scene", module = "siloflow._core", skip_from_py_object)]
+#[pyclass(name = "SceneConfig", module = "siloflow._core", skip_from_py_object)]
 #[derive(Clone)]
 pub(crate) struct PyScene {
     pub(crate) cfg: SceneConfig,

@@ -13,7 +13,7 @@ use std::sync::Arc;
 #[pyclass(name = "Silo", module = "siloflow._core", skip_from_py_object)]
 #[derive(Clone)]
 pub(crate) struct PySilo {
-    scene: siloflow::scene::Scene,
+    scene: siloflow::scene::Silo,
 }
 
 pub(crate) fn toml_value(key: &str, v: &Bound<'_, PyAny>) -> PyResult<toml::Value> {
@@ -44,14 +44,14 @@ impl PySilo {
     /// Reads and validates a scene file.
     #[staticmethod]
     fn from_toml(path: PathBuf) -> PyResult<Self> {
-        let scene = siloflow::scene::Scene::from_file(&path).map_err(value_error)?;
+        let scene = siloflow::scene::Silo::from_file(&path).map_err(value_error)?;
         Ok(PySilo { scene })
     }
 
     /// Parses and validates TOML text.
     #[staticmethod]
     fn from_toml_str(text: &str) -> PyResult<Self> {
-        let scene = siloflow::scene::Scene::from_toml(text).map_err(value_error)?;
+        let scene = siloflow::scene::Silo::from_toml(text).map_err(value_error)?;
         Ok(PySilo { scene })
     }
 

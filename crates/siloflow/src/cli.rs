@@ -9,7 +9,7 @@
 use crate::demo;
 use crate::run::fill::FillReport;
 use crate::run::{RunError, RunOptions, WallClock};
-use crate::scene::Scene;
+use crate::scene::Silo;
 use crate::summary::{RunStatus, Steadiness};
 use clap::{Parser, Subcommand};
 use std::ffi::OsString;
@@ -167,7 +167,7 @@ fn memory_limit(memory: Option<&str>) -> Result<Option<u64>, RunError> {
 
 fn check(path: &std::path::Path, memory: Option<&str>) -> Result<(), RunError> {
     let limit = memory_limit(memory)?;
-    let scene = Scene::from_file(path)?;
+    let scene = Silo::from_file(path)?;
     let d = scene.derived()?;
     let fmt_tc =
         |t: Option<f64>| t.map_or("none (overdamped)".to_string(), |t| format!("{t:.4e} s"));
@@ -249,7 +249,7 @@ fn scene_and_out(
     out: Option<PathBuf>,
     resume: Option<PathBuf>,
     until: Option<f64>,
-) -> Result<(Scene, PathBuf, bool), RunError> {
+) -> Result<(Silo, PathBuf, bool), RunError> {
     RunOptions {
         until,
         ..RunOptions::new("")
@@ -259,10 +259,10 @@ fn scene_and_out(
         (Some(s), None) => {
             let out =
                 out.ok_or_else(|| RunError::Input(format!("siloflow {cmd} needs --out DIR")))?;
-            Ok((Scene::from_file(&s)?, out, false))
+            Ok((Silo::from_file(&s)?, out, false))
         }
         (None, Some(dir)) => Ok((
-            Scene::from_file(&dir.join("scene.toml"))?,
+            Silo::from_file(&dir.join("scene.toml"))?,
             out.unwrap_or(dir),
             true,
         )),

@@ -38,7 +38,7 @@
 //! Where the machine's memory cannot be read the check is skipped, and `check` says so.
 
 use crate::run::RunError;
-use crate::scene::{Scene, SceneError};
+use crate::scene::{SceneError, Silo};
 
 /// Peak bytes per particle of a run on one thread (engine, checkpoint and restore copies), B.
 pub const BYTES_PER_PARTICLE: f64 = 2100.0;
@@ -64,7 +64,7 @@ pub struct Need {
 
 impl Need {
     /// The estimate for `scene`, run whole (`fill_only` false) or filled only, on `threads`.
-    pub fn of(scene: &Scene, fill_only: bool, threads: usize) -> Result<Need, SceneError> {
+    pub fn of(scene: &Silo, fill_only: bool, threads: usize) -> Result<Need, SceneError> {
         let d = scene.derived()?;
         let dis = &scene.discharge;
         let crossings = if fill_only || scene.outlet.radius <= 0.0 {
@@ -225,7 +225,7 @@ pub fn format_bytes(bytes: f64) -> String {
 /// machine's memory. Ok: the line `check` prints ("memory: about X (…); …"). Err
 /// ([`RunError::Input`], exit 2) when the estimate exceeds the memory, naming both figures.
 pub fn check(
-    scene: &Scene,
+    scene: &Silo,
     fill_only: bool,
     threads: usize,
     given: Option<u64>,

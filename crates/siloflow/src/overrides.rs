@@ -3,15 +3,15 @@
 //! and validation as a scene file, so an unknown key or a value out of range is refused with
 //! the field named.
 
-use crate::scene::{Scene, SceneError};
+use crate::scene::{SceneError, Silo};
 
-impl Scene {
+impl Silo {
     /// A copy of this scene with `overrides` (dotted key, value) put in, validated like a scene
     /// file.
     pub fn with_overrides<K: AsRef<str>>(
         &self,
         overrides: impl IntoIterator<Item = (K, toml::Value)>,
-    ) -> Result<Scene, SceneError> {
+    ) -> Result<Silo, SceneError> {
         let mut root = toml::Value::try_from(self).expect("a scene always serialises");
         for (key, value) in overrides {
             let key = key.as_ref();
@@ -33,7 +33,7 @@ impl Scene {
                     .or_insert_with(|| toml::Value::Table(Default::default()));
             }
         }
-        Scene::from_toml(&toml::to_string(&root).expect("a TOML table always serialises"))
+        Silo::from_toml(&toml::to_string(&root).expect("a TOML table always serialises"))
     }
 }
 
@@ -41,9 +41,9 @@ impl Scene {
 mod tests {
     use super::*;
 
-    fn tiny() -> Scene {
+    fn tiny() -> Silo {
         let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenes/tiny_R04.toml");
-        Scene::from_toml(&std::fs::read_to_string(path).unwrap()).unwrap()
+        Silo::from_toml(&std::fs::read_to_string(path).unwrap()).unwrap()
     }
 
     #[test]

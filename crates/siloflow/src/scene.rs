@@ -349,10 +349,15 @@ fn default_skin() -> f64 {
     0.2
 }
 
-/// A whole scene file.
+/// The former name of [`Silo`].
+#[deprecated(note = "renamed `Silo`, the name Python gives it")]
+pub type Scene = Silo;
+
+/// A silo study's scene: a whole scene file (in Python, `siloflow.Silo`). The engine's own
+/// configuration, which it derives, is [`dem_core::SceneConfig`] (`siloflow.SceneConfig`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct Scene {
+pub struct Silo {
     /// Free-text description (e.g. how the scene departs from the paper).
     #[serde(default)]
     pub description: String,
@@ -459,17 +464,17 @@ pub fn max_particle_count(f: f64) -> usize {
     by_slots.min(i32::MAX as usize)
 }
 
-impl Scene {
+impl Silo {
     /// Reads and validates a scene file.
-    pub fn from_file(path: &Path) -> Result<Scene, SceneError> {
+    pub fn from_file(path: &Path) -> Result<Silo, SceneError> {
         let text = std::fs::read_to_string(path)
             .map_err(|e| SceneError(format!("cannot read scene {}: {e}", path.display())))?;
-        Scene::from_toml(&text).map_err(|e| SceneError(format!("{}: {}", path.display(), e.0)))
+        Silo::from_toml(&text).map_err(|e| SceneError(format!("{}: {}", path.display(), e.0)))
     }
 
     /// Parses and validates TOML text.
-    pub fn from_toml(text: &str) -> Result<Scene, SceneError> {
-        let scene: Scene = toml::from_str(text)
+    pub fn from_toml(text: &str) -> Result<Silo, SceneError> {
+        let scene: Silo = toml::from_str(text)
             .map_err(|e| SceneError(e.to_string().trim().replace('\n', " ")))?;
         scene.validate()?;
         Ok(scene)
@@ -900,7 +905,7 @@ mod tests {
             "paper_R13",
         ] {
             let path = format!("{}/../../scenes/{name}.toml", env!("CARGO_MANIFEST_DIR"));
-            let s = Scene::from_file(Path::new(&path)).unwrap_or_else(|e| panic!("{name}: {e}"));
+            let s = Silo::from_file(Path::new(&path)).unwrap_or_else(|e| panic!("{name}: {e}"));
             assert!(s.derived().unwrap().steps_per_contact > 30.0, "{name}");
         }
     }
@@ -910,7 +915,7 @@ mod tests {
     /// or the scene has no outlet (a fill only).
     #[test]
     fn a_transient_bound_too_short_for_the_steadiness_test_is_refused() {
-        let mut s = Scene::from_toml(&reduced()).unwrap();
+        let mut s = Silo::from_toml(&reduced()).unwrap();
         s.discharge.transient = 0.5;
         let e = s.validate().unwrap_err().to_string();
         assert_eq!(
@@ -933,7 +938,7 @@ mod tests {
     #[test]
     fn paper_scenes_carry_the_paper_parameters() {
         let path = format!("{}/../../scenes/paper_R09.toml", env!("CARGO_MANIFEST_DIR"));
-        let s = Scene::from_file(Path::new(&path)).unwrap();
+        let s = Silo::from_file(Path::new(&path)).unwrap();
         let rp = 1.0 / 64.0;
         assert_eq!(s.particles.count, 131_072);
         assert_eq!(s.particles.radius, rp);
@@ -949,31 +954,31 @@ mod tests {
     #[test]
     fn unknown_keys_and_bad_values_are_named() {
         let text = reduced().replace("[outlet]", "[outlet]\ncolour = \"red\"");
-        let e = Scene::from_toml(&text).unwrap_err().0;
+        let e = Silo::from_toml(&text).unwrap_err().0;
         assert!(e.contains("colour"), "{e}");
         let text = reduced().replace("restitution = 0.9", "restitution = 1.7");
         assert_eq!(
-            Scene::from_toml(&text).unwrap_err().0,
+            Silo::from_toml(&text).unwrap_err().0,
             "invalid material.restitution = 1.7: allowed 0 <= e <= 1"
         );
         let text = reduced().replace("dt = 1e-5", "dt = 2e-4");
-        let e = Scene::from_toml(&text).unwrap_err().0;
+        let e = Silo::from_toml(&text).unwrap_err().0;
         assert!(
             e.starts_with("run.dt: time step dt = 2e-4 s is too large"),
             "{e}"
         );
         let text = reduced().replace("[fill]", "[fill]\nsoft_ke_threshold = -1e-6");
         assert_eq!(
-            Scene::from_toml(&text).unwrap_err().0,
+            Silo::from_toml(&text).unwrap_err().0,
             "invalid fill.soft_ke_threshold = -0.000001: allowed a finite number > 0"
         );
         let text = reduced().replace("[sampling]", "[sampling]\ncorrelation_interval = -0.01");
         assert_eq!(
-            Scene::from_toml(&text).unwrap_err().0,
+            Silo::from_toml(&text).unwrap_err().0,
             "invalid sampling.correlation_interval = -0.01: allowed a finite number >= 0"
         );
         let text = reduced().replace("radius = 0.09375", "radius = 0.9");
-        assert!(Scene::from_toml(&text)
+        assert!(Silo::from_toml(&text)
             .unwrap_err()
             .0
             .starts_with("invalid outlet.radius = 0.9"));
@@ -991,7 +996,7 @@ mod tests {
         assert_eq!(most, 224_256_855);
         assert_eq!(max_particle_count(2.0), 25_116_767);
         assert!(max_particle_count(1e-12) < i32::MAX as usize);
-        let mut s = Scene::from_toml(&reduced()).unwrap();
+        let mut s = Silo::from_toml(&reduced()).unwrap();
         s.run.skin_fraction = 0.2;
         s.particles.count = most;
         s.validate().unwrap();
@@ -1016,7 +1021,7 @@ mod tests {
     #[test]
     fn the_fill_can_take_its_own_steps_per_contact() {
         let path = format!("{}/../../scenes/paper_R09.toml", env!("CARGO_MANIFEST_DIR"));
-        let mut s = Scene::from_file(Path::new(&path)).unwrap();
+        let mut s = Silo::from_file(Path::new(&path)).unwrap();
         assert_eq!(
             s.fill.steps_per_contact,
             Some(20.0),
@@ -1064,7 +1069,7 @@ mod tests {
 
     #[test]
     fn round_trips_through_toml() {
-        let s = Scene::from_toml(&reduced()).unwrap();
-        assert_eq!(Scene::from_toml(&s.to_toml()).unwrap(), s);
+        let s = Silo::from_toml(&reduced()).unwrap();
+        assert_eq!(Silo::from_toml(&s.to_toml()).unwrap(), s);
     }
 }

@@ -29,8 +29,9 @@ fn check_prints_derived_quantities() {
     assert!(out.contains("77.0 steps per contact"), "{out}");
 }
 
-/// Every scene the repository ships is valid, and the two scenes of the paper-stiffness
-/// time-step measurement differ in `run.dt` alone (and in the description that says so).
+/// Every scene the repository ships is valid; the two scenes of the paper-stiffness time-step
+/// measurement differ in `run.dt` alone (and in the description that says so), and so does each
+/// paper scene from its twin at t_c/20, the setting the paper's study runs at.
 #[test]
 fn every_shipped_scene_checks() {
     let dir = format!("{}/../../scenes", env!("CARGO_MANIFEST_DIR"));
@@ -49,13 +50,23 @@ fn every_shipped_scene_checks() {
         let rest = &t[t.find("\n\"\"\"\n").unwrap() + 5..];
         rest.lines().map(String::from).collect()
     };
-    let (fine, coarse) = (body("stiff_R06_dt1e-6.toml"), body("stiff_R06_tc20.toml"));
-    assert_eq!(fine.len(), coarse.len());
-    let differ: Vec<_> = fine.iter().zip(&coarse).filter(|(a, b)| a != b).collect();
-    assert_eq!(
-        differ,
-        [(&"dt = 1e-6".to_string(), &"dt = 3.85e-6".to_string())]
-    );
+    let pairs = [
+        ("stiff_R06_dt1e-6", "stiff_R06_tc20"),
+        ("paper_R07", "paper_R07_tc20"),
+        ("paper_R09", "paper_R09_tc20"),
+        ("paper_R11", "paper_R11_tc20"),
+        ("paper_R13", "paper_R13_tc20"),
+    ];
+    for (a, b) in pairs {
+        let (fine, coarse) = (body(&format!("{a}.toml")), body(&format!("{b}.toml")));
+        assert_eq!(fine.len(), coarse.len(), "{a} / {b}");
+        let differ: Vec<_> = fine.iter().zip(&coarse).filter(|(a, b)| a != b).collect();
+        assert_eq!(
+            differ,
+            [(&"dt = 1e-6".to_string(), &"dt = 3.85e-6".to_string())],
+            "{a} / {b}"
+        );
+    }
 }
 
 /// A reader that goes away (`siloflow check scene.toml | head -1`) ends the command quietly:
@@ -141,7 +152,7 @@ fn report_points_to_the_python_package() {
 fn a_scene_too_big_for_the_memory_exits_2() {
     use siloflow::memory::{format_bytes, Need};
     let path = scene("tiny_R04.toml");
-    let s = siloflow::scene::Scene::from_file(std::path::Path::new(&path)).unwrap();
+    let s = siloflow::scene::Silo::from_file(std::path::Path::new(&path)).unwrap();
     assert_eq!(s.run.threads, 2);
     let need = format_bytes(Need::of(&s, false, 2).unwrap().bytes);
     let fill_need = format_bytes(Need::of(&s, true, 1).unwrap().bytes);

@@ -7,20 +7,20 @@ use dem_core::{Material, ParticleInit, SceneConfig, Simulation, Vec3};
 use siloflow::files::read_parquet;
 use siloflow::guard::{Action, GuardSection, GuardState, Verdict};
 use siloflow::run::{run, RunOptions};
-use siloflow::scene::Scene;
+use siloflow::scene::Silo;
 use std::path::Path;
 
 fn tmp(name: &str) -> common::TmpDir {
     common::tmp(&format!("x-{name}"))
 }
 
-fn micro() -> Scene {
+fn micro() -> Silo {
     let mut s = common::micro();
     s.output.particle_snapshot_interval = 0.1;
     s
 }
 
-fn go(scene: &Scene, name: &str) -> (serde_json::Value, common::TmpDir) {
+fn go(scene: &Silo, name: &str) -> (serde_json::Value, common::TmpDir) {
     let out = tmp(name);
     let summary = run(scene, &RunOptions::new(&out), false).unwrap().to_json();
     (summary, out)
@@ -28,7 +28,7 @@ fn go(scene: &Scene, name: &str) -> (serde_json::Value, common::TmpDir) {
 
 /// Every snapshot: each centre inside the cylinder (up to the largest overlap the guard saw) and
 /// above the plate unless it is over the hole or already below (fell through it).
-fn assert_contained(scene: &Scene, out: &Path, summary: &serde_json::Value) {
+fn assert_contained(scene: &Silo, out: &Path, summary: &serde_json::Value) {
     let rc = scene.container.radius;
     let rp = scene.particles.radius;
     let max_overlap = summary["error_budget"]["max_overlap_over_radius"]
@@ -130,7 +130,7 @@ fn no_outlet_means_no_crossings_and_an_empty_profile_table() {
 #[test]
 fn zero_particles_are_refused_naming_the_field() {
     let text = micro().to_toml().replace("count = 500", "count = 0");
-    let err = Scene::from_toml(&text).unwrap_err().to_string();
+    let err = Silo::from_toml(&text).unwrap_err().to_string();
     assert!(err.contains("invalid particles.count = 0"), "{err}");
 }
 

@@ -4,7 +4,7 @@
 mod common;
 use siloflow::files::read_parquet;
 use siloflow::run::{fill, run, run_from, RunOptions, WallClock};
-use siloflow::scene::Scene;
+use siloflow::scene::Silo;
 use std::path::Path;
 
 fn tmp(name: &str) -> common::TmpDir {
@@ -144,16 +144,16 @@ fn fill_once_open_many() {
     for (field, change) in [
         (
             "particles.count",
-            Box::new(|s: &mut Scene| s.particles.count = 400) as Box<dyn Fn(&mut Scene)>,
+            Box::new(|s: &mut Silo| s.particles.count = 400) as Box<dyn Fn(&mut Silo)>,
         ),
-        ("material.kn", Box::new(|s: &mut Scene| s.material.kn = 2e6)),
+        ("material.kn", Box::new(|s: &mut Silo| s.material.kn = 2e6)),
         (
             "fill.restitution",
-            Box::new(|s: &mut Scene| s.fill.restitution = Some(0.5)),
+            Box::new(|s: &mut Silo| s.fill.restitution = Some(0.5)),
         ),
         (
             "container.radius",
-            Box::new(|s: &mut Scene| s.container.radius = 0.11),
+            Box::new(|s: &mut Silo| s.container.radius = 0.11),
         ),
     ] {
         let mut bad = s.clone();

@@ -5,12 +5,12 @@
 
 use dem_sampling::FlowInterval;
 use siloflow::run::{run, RunOptions};
-use siloflow::scene::Scene;
+use siloflow::scene::Silo;
 use std::path::Path;
 
 #[test]
 fn reduced_silo_discharges_with_the_paper_scaling() {
-    let scene = Scene::from_file(Path::new(concat!(
+    let scene = Silo::from_file(Path::new(concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/../../scenes/reduced_R06.toml"
     )))

@@ -4,7 +4,7 @@
 
 use siloflow::files::read_parquet;
 use siloflow::run::{run, RunOptions};
-use siloflow::scene::Scene;
+use siloflow::scene::Silo;
 use std::path::Path;
 
 mod common;
@@ -16,7 +16,7 @@ fn crossings(dir: &Path) -> Vec<arrow::record_batch::RecordBatch> {
 
 #[test]
 fn resumed_run_reproduces_the_uninterrupted_crossings() {
-    let scene = Scene::from_file(Path::new(concat!(
+    let scene = Silo::from_file(Path::new(concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/../../scenes/tiny_R04.toml"
     )))

@@ -13,7 +13,7 @@ from typing import Any, Optional
 import numpy as np
 import polars as pl
 
-from siloflow._core import Material, Scene
+from siloflow._core import Material, SceneConfig
 from siloflow._typing import PathLike
 from siloflow.atomic import atomic_path
 from siloflow.converge.expansion import contact_error_bounds
@@ -33,7 +33,7 @@ def _impact(mat: Any, radius: float, dt: float, v0: float, phase: float) -> tupl
     the overlap closes applies its force in two half kicks), the contact duration (the zero
     crossings of the overlap, each interpolated linearly between the bracketing steps: exact on
     entry, where the motion is uniform) and the wall time."""
-    scene = Scene(mat, dt=dt, gravity=(0.0, 0.0, 0.0))
+    scene = SceneConfig(mat, dt=dt, gravity=(0.0, 0.0, 0.0))
     sim = Simulation(scene)
     gap = (1.0 + phase) * v0 * dt
     sim.add_particles([[-radius - 0.5 * gap, 0.0, 0.0], [radius + 0.5 * gap, 0.0, 0.0]], radius=radius,

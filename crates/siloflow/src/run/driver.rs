@@ -9,7 +9,7 @@ use super::record::CheckpointRecord;
 use super::study::Study;
 use super::{RunError, RunOptions, CHECKPOINT};
 use crate::guard::Verdict;
-use crate::scene::Scene;
+use crate::scene::Silo;
 use crate::summary::{Outcome, RunStatus, Summary};
 use dem_core::{Simulation, StepTimings};
 use std::sync::atomic::Ordering;
@@ -17,7 +17,7 @@ use std::time::Instant;
 
 /// The phases' driver.
 pub(super) struct Driver<'a> {
-    pub scene: &'a Scene,
+    pub scene: &'a Silo,
     pub opts: &'a RunOptions,
     pub threads: usize,
     pub phase: Phase,
@@ -37,7 +37,7 @@ pub(super) struct Driver<'a> {
 
 impl<'a> Driver<'a> {
     pub fn new(
-        scene: &'a Scene,
+        scene: &'a Silo,
         opts: &'a RunOptions,
         threads: usize,
         (phase, study): (Phase, Study),

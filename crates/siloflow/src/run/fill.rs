@@ -5,7 +5,7 @@
 //!   random non-overlapping positions (rejection sampling on a cell hash) or on a jittered
 //!   simple-cubic lattice, which reaches a denser gas (a shorter fall onto the plate). Each
 //!   sphere starts with speed `fill.gas_speed` in a random direction.
-//! * **Stages** ([`Scene::fill_stages`]): stage i of s has k_n / f_i and Δt √f_i with
+//! * **Stages** ([`Silo::fill_stages`]): stage i of s has k_n / f_i and Δt √f_i with
 //!   f_i = soften^(1 − i/s), so each stage resolves a contact with the scene's steps per contact.
 //!   The first stage ends when the kinetic energy per particle (of the spheres deeper than
 //!   `fill.settle_below_top` under the highest one) falls below `fill.ke_threshold`;
@@ -21,13 +21,13 @@
 
 use super::RunError;
 use crate::rng::Rng;
-use crate::scene::{Placement, Scene};
+use crate::scene::{Placement, Silo};
 use crate::summary::finite;
 use dem_core::{ParticleInit, Simulation, Vec3};
 use serde::{Deserialize, Serialize};
 
 /// The granular gas: positions by `fill.placement`, then the random initial velocities.
-pub fn granular_gas(scene: &Scene, rng: &mut Rng) -> Result<Vec<ParticleInit>, RunError> {
+pub fn granular_gas(scene: &Silo, rng: &mut Rng) -> Result<Vec<ParticleInit>, RunError> {
     let mut gas = match scene.fill.placement {
         Placement::Random => random_gas(scene, rng)?,
         Placement::Lattice => lattice_gas(scene, rng),
@@ -50,7 +50,7 @@ pub fn granular_gas(scene: &Scene, rng: &mut Rng) -> Result<Vec<ParticleInit>, R
 /// (a − d)/2 per axis: two spheres are then at least a − (a − d) = d apart. The nodes of the
 /// last, partly filled layer are chosen at random. Only nodes whose whole jitter box lies inside
 /// the cylinder are used (the scene's validation keeps the container wider than a sphere).
-fn lattice_gas(scene: &Scene, rng: &mut Rng) -> Vec<ParticleInit> {
+fn lattice_gas(scene: &Silo, rng: &mut Rng) -> Vec<ParticleInit> {
     let n = scene.particles.count;
     let r = scene.particles.radius;
     let d = 2.0 * r;
@@ -98,7 +98,7 @@ fn lattice_gas(scene: &Scene, rng: &mut Rng) -> Vec<ParticleInit> {
 }
 
 /// Random non-overlapping positions for the granular gas (cell-hashed rejection sampling).
-fn random_gas(scene: &Scene, rng: &mut Rng) -> Result<Vec<ParticleInit>, RunError> {
+fn random_gas(scene: &Silo, rng: &mut Rng) -> Result<Vec<ParticleInit>, RunError> {
     let n = scene.particles.count;
     let r = scene.particles.radius;
     let rc = scene.container.radius - r * 1.0001;
@@ -243,7 +243,7 @@ pub struct StageLog {
 /// that their forces carry over. Returns the elastic energy added by the switch, J.
 pub fn stiffen(
     sim: &mut Simulation,
-    scene: &Scene,
+    scene: &Silo,
     from: crate::scene::FillStage,
     to: crate::scene::FillStage,
 ) -> Result<f64, RunError> {
@@ -300,7 +300,7 @@ pub struct BulkRegion {
 }
 
 /// The settled packing's check (see the module doc). Computes the contacts once.
-pub fn report(sim: &Simulation, scene: &Scene) -> FillReport {
+pub fn report(sim: &Simulation, scene: &Silo) -> FillReport {
     let p = sim.particles();
     let r = scene.particles.radius;
     let d = 2.0 * r;
@@ -386,7 +386,7 @@ pub fn report(sim: &Simulation, scene: &Scene) -> FillReport {
 mod tests {
     use super::*;
 
-    fn tiny(placement: &str, fraction: f64, speed: f64) -> Scene {
+    fn tiny(placement: &str, fraction: f64, speed: f64) -> Silo {
         let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenes/tiny_R04.toml");
         let text = std::fs::read_to_string(path).unwrap().replace(
             "gas_fraction = 0.3\n",
@@ -394,7 +394,7 @@ mod tests {
                 "gas_fraction = {fraction}\nplacement = \"{placement}\"\ngas_speed = {speed}\n"
             ),
         );
-        Scene::from_toml(&text).unwrap()
+        Silo::from_toml(&text).unwrap()
     }
 
     /// The report warns when the plate carries more than the column's weight: one sphere pressed
@@ -541,7 +541,7 @@ mod tests {
                 "gas_fraction = 0.3\n",
                 &format!("gas_fraction = {fraction}\nplacement = \"{placement}\"\n"),
             );
-            let e = Scene::from_toml(&t).unwrap_err().to_string();
+            let e = Silo::from_toml(&t).unwrap_err().to_string();
             assert!(e.contains("fill.gas_fraction") && e.contains(limit), "{e}");
         }
     }

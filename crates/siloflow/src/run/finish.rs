@@ -13,7 +13,7 @@ use super::{arrow_err, RunError};
 use crate::files;
 use crate::guard::GuardSection;
 use crate::guard::GuardState;
-use crate::scene::Scene;
+use crate::scene::Silo;
 use crate::summary::{
     finite, EnergyAtEnd, EnergyBudget, ErrorBudget, FillSummary, GuardRecord, Outcome,
     PhaseWallTimes, Phases, Results, RunStatus, RunSummary, Steadiness, SteadinessFlag,
@@ -47,7 +47,7 @@ fn same_grid(a: &ds::PrismGrid, b: &ds::PrismGrid) -> bool {
 }
 
 impl Sampler {
-    pub fn new(scene: &Scene) -> Result<Self, RunError> {
+    pub fn new(scene: &Silo) -> Result<Self, RunError> {
         let s = &scene.sampling;
         let (prisms, bins) = if scene.outlet.radius > 0.0 {
             let grid = |bottom: f64| {
@@ -157,7 +157,7 @@ pub struct Finished<'a> {
 }
 
 /// Analyses the sampling window, writes the tables and `run.json`, and returns the summary.
-pub fn finish(scene: &Scene, f: &Finished<'_>, out: &Path) -> Result<RunSummary, RunError> {
+pub fn finish(scene: &Silo, f: &Finished<'_>, out: &Path) -> Result<RunSummary, RunError> {
     let (st, sim, threads, complete) = (f.study, f.sim, f.threads, f.complete);
     let mass = scene.sphere_mass();
     let now = sim.time();
@@ -388,7 +388,7 @@ fn guard_record(g: &GuardState, cfg: &GuardSection) -> GuardRecord {
 
 /// The summary of `siloflow fill` (`fill.json`): the report, the stages and the costs.
 pub fn fill_summary(
-    scene: &Scene,
+    scene: &Silo,
     st: &Study,
     sim: &Simulation,
     threads: usize,
@@ -473,7 +473,7 @@ fn window_series(
 ///   the halves test at z = [`STEADY_Z`]; `window_too_short`: it has fewer than 4 intervals;
 /// * `series_not_steady`: the test of the whole series since the opening fails;
 ///   `steady_start_after_sampling`: its truncation point lies after the sampling began.
-fn steadiness(scene: &Scene, s: &SteadinessInput<'_>) -> Steadiness {
+fn steadiness(scene: &Silo, s: &SteadinessInput<'_>) -> Steadiness {
     let mut flags = Vec::new();
     let at_bound = !scene.discharge.fixed_windows
         && s.transient_ended_by

@@ -50,7 +50,7 @@ pub use observer::step_crossings;
 use crate::files;
 use crate::lammps::DataSphere;
 use crate::rng::Rng;
-use crate::scene::{FillStage, Scene};
+use crate::scene::{FillStage, Silo};
 use crate::summary::{FillSummary, RunSummary, Summary};
 use dem_core::{EngineState, ParticleInit, SceneConfig, Simulation, Vec3};
 use driver::Driver;
@@ -123,7 +123,7 @@ const REINSERT_STREAM: u64 = 0x005E_ED0F_2E1D_5E27;
 
 /// The engine's scene: a fill stage's stiffness and Δt with the outlet closed (`fill`), or the
 /// discharge's material and Δt with the outlet open (None).
-fn engine_config(scene: &Scene, fill: Option<FillStage>) -> SceneConfig {
+fn engine_config(scene: &Silo, fill: Option<FillStage>) -> SceneConfig {
     let (material, dt, open) = match fill {
         Some(st) => {
             let mut m = scene.fill_material();
@@ -159,7 +159,7 @@ fn create_out(out: &Path) -> Result<(), RunError> {
 
 /// Runs (or resumes) a scene — fill, opening, transient, sampling — writing the outputs into
 /// `opts.out`. Returns the summary (`run.json`).
-pub fn run(scene: &Scene, opts: &RunOptions, resume: bool) -> Result<RunSummary, RunError> {
+pub fn run(scene: &Silo, opts: &RunOptions, resume: bool) -> Result<RunSummary, RunError> {
     start(scene, opts, resume, false, None).and_then(of_run)
 }
 
@@ -189,7 +189,7 @@ pub fn of_fill(s: Summary) -> Result<FillSummary, RunError> {
 /// each of diameter 2 `particles.radius` and density `material.density`. The fill then settles
 /// them as it settles the gas.
 pub fn start_from_spheres(
-    scene: &Scene,
+    scene: &Silo,
     opts: &RunOptions,
     fill_only: bool,
     initial: &[DataSphere],
@@ -200,7 +200,7 @@ pub fn start_from_spheres(
 
 /// The engine's particles for the spheres of a data file, in ascending atom id, after checking
 /// that they are the scene's.
-fn initial_spheres(scene: &Scene, spheres: &[DataSphere]) -> Result<Vec<ParticleInit>, RunError> {
+fn initial_spheres(scene: &Silo, spheres: &[DataSphere]) -> Result<Vec<ParticleInit>, RunError> {
     let (n, r, rho) = (
         scene.particles.count,
         scene.particles.radius,
@@ -244,8 +244,8 @@ fn initial_spheres(scene: &Scene, spheres: &[DataSphere]) -> Result<Vec<Particle
 /// The spheres of the latest state in a run or fill directory `dir` (the newer of its checkpoint
 /// and its settled state), with the density of its `scene.toml`, and the file they came from: what
 /// `siloflow write-data` writes as a LAMMPS data file.
-pub fn latest_spheres(dir: &Path) -> Result<(Vec<DataSphere>, PathBuf, Scene), RunError> {
-    let scene = Scene::from_file(&dir.join("scene.toml"))?;
+pub fn latest_spheres(dir: &Path) -> Result<(Vec<DataSphere>, PathBuf, Silo), RunError> {
+    let scene = Silo::from_file(&dir.join("scene.toml"))?;
     // The newer of the two (a fill writes both at its end; a run resumed or reopened moves on).
     let modified = |p: &Path| std::fs::metadata(p).and_then(|m| m.modified()).ok();
     let path = [CHECKPOINT, SETTLED_STATE]
@@ -281,12 +281,12 @@ pub fn latest_spheres(dir: &Path) -> Result<(Vec<DataSphere>, PathBuf, Scene), R
 /// Fills and settles a scene (or resumes a fill) and writes the settled state into `opts.out`
 /// (`settled.bin`, `settled.parquet`, `fill.json`), for any number of runs to open with
 /// [`run_from`]. Returns the fill report.
-pub fn fill(scene: &Scene, opts: &RunOptions, resume: bool) -> Result<FillSummary, RunError> {
+pub fn fill(scene: &Silo, opts: &RunOptions, resume: bool) -> Result<FillSummary, RunError> {
     start(scene, opts, resume, true, None).and_then(of_fill)
 }
 
 fn start(
-    scene: &Scene,
+    scene: &Silo,
     opts: &RunOptions,
     resume: bool,
     fill_only: bool,
@@ -341,7 +341,7 @@ fn start(
 /// discharge into `opts.out`. The settled state must have been filled with the same particles,
 /// material, container, gravity and fill settings as `scene`; the outlet, Δt, discharge,
 /// sampling, output and seed may differ.
-pub fn run_from(scene: &Scene, opts: &RunOptions, settled: &Path) -> Result<RunSummary, RunError> {
+pub fn run_from(scene: &Silo, opts: &RunOptions, settled: &Path) -> Result<RunSummary, RunError> {
     opts.check()?;
     let threads = opts.threads.unwrap_or(scene.run.threads);
     check_threads(threads)?;
@@ -362,7 +362,7 @@ pub fn run_from(scene: &Scene, opts: &RunOptions, settled: &Path) -> Result<RunS
 /// discharge starts from it (the scene's open outlet, material and Δt), without the driver: no
 /// crossings, re-insertion, guard or outputs. For benchmarks that compare a run's throughput
 /// with the engine's on the same state (`benches/discharge.rs`).
-pub fn open_engine(scene: &Scene, settled: &Path, threads: usize) -> Result<Simulation, RunError> {
+pub fn open_engine(scene: &Silo, settled: &Path, threads: usize) -> Result<Simulation, RunError> {
     check_threads(threads)?;
     let (_, engine) = read_settled(scene, settled)?;
     Ok(Simulation::from_state(

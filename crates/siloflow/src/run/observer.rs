@@ -274,7 +274,7 @@ mod tests {
                 self.steps += 1;
             }
         }
-        let scene = crate::scene::Scene::from_file(std::path::Path::new(concat!(
+        let scene = crate::scene::Silo::from_file(std::path::Path::new(concat!(
             env!("CARGO_MANIFEST_DIR"),
             "/../../scenes/tiny_R04.toml"
         )))

@@ -24,7 +24,7 @@ use std::path::PathBuf;
 enum PhaseTag {
     /// Pouring and settling with the outlet closed, in stage `stage` of the fill.
     Fill {
-        /// Index into [`crate::scene::Scene::fill_stages`].
+        /// Index into [`crate::scene::Silo::fill_stages`].
         stage: u32,
     },
     /// Outlet open, flow not yet sampled.
@@ -349,7 +349,7 @@ impl CheckpointRecord {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::scene::Scene;
+    use crate::scene::Silo;
 
     /// A crossing is stored as a 9-element array; the 8-element one of an older checkpoint
     /// (downward crossings only) reads as a downward crossing; anything else is refused. The
@@ -371,9 +371,9 @@ mod tests {
         assert_eq!(CrossingRec::from(&d), c);
     }
 
-    fn scene() -> Scene {
+    fn scene() -> Silo {
         let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenes/tiny_R04.toml");
-        Scene::from_toml(&std::fs::read_to_string(path).unwrap()).unwrap()
+        Silo::from_toml(&std::fs::read_to_string(path).unwrap()).unwrap()
     }
 
     /// Every phase goes through the record and back unchanged, its unused clock fields holding

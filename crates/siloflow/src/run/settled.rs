@@ -15,7 +15,7 @@ use super::{
 };
 use crate::guard::GuardState;
 use crate::rng::Rng;
-use crate::scene::Scene;
+use crate::scene::Silo;
 use dem_core::{EngineState, Simulation};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -24,7 +24,7 @@ use std::path::Path;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub(super) struct Settled {
     /// The scene that was filled (its fill-relevant sections must match the run's).
-    pub scene: Scene,
+    pub scene: Silo,
     /// The fill report.
     pub report: serde_json::Value,
     /// Which rule ended each stage.
@@ -41,7 +41,7 @@ pub(super) struct Settled {
 /// The settled state in `settled`, refused with the differing field named unless it was filled
 /// for `scene` (the same particles, material, container, gravity and fill).
 pub(super) fn read_settled(
-    scene: &Scene,
+    scene: &Silo,
     settled: &Path,
 ) -> Result<(Settled, EngineState), RunError> {
     let (s, engine): (Settled, EngineState) =
@@ -57,8 +57,8 @@ pub(super) fn read_settled(
 
 /// The first field that differs between the fill-relevant parts of two scenes, as
 /// "field = a here, b there".
-fn fill_mismatch(filled: &Scene, scene: &Scene) -> Option<String> {
-    let part = |s: &Scene| {
+fn fill_mismatch(filled: &Silo, scene: &Silo) -> Option<String> {
+    let part = |s: &Silo| {
         serde_json::json!({
             "gravity": s.gravity,
             "particles": s.particles,
@@ -93,7 +93,7 @@ fn fill_mismatch(filled: &Scene, scene: &Scene) -> Option<String> {
 /// outlet, material and Δt; the transient's clock; `study` given the fill's report, log, guard
 /// and costs and the re-insertions' random stream.
 pub(super) fn open(
-    scene: &Scene,
+    scene: &Silo,
     s: &Settled,
     engine: &EngineState,
     threads: usize,

@@ -18,12 +18,12 @@
 
 use super::study::times_and_directions;
 use super::RunError;
-use crate::scene::Scene;
+use crate::scene::Silo;
 use dem_sampling as ds;
 
 /// Why the transient ends now (`now` s, the outlet opened at `t_open` s), or None.
 pub fn transient_end(
-    scene: &Scene,
+    scene: &Silo,
     crossings: &[ds::Crossing],
     mass: f64,
     t_open: f64,
@@ -70,7 +70,7 @@ pub fn transient_end(
 /// Why the sampling ends now (it started at `t_sample` s; `snapshots` packing snapshots are in),
 /// or None.
 pub fn sampling_end(
-    scene: &Scene,
+    scene: &Silo,
     crossings: &[ds::Crossing],
     mass: f64,
     t_sample: f64,
@@ -132,7 +132,7 @@ pub const CLOG_TIME: f64 = 1.0;
 /// down at the plane does not keep a clogged outlet open. A scene without an outlet never clogs.
 /// Returns when and why, the detail of the run's [`crate::summary::RunStatus::Clogged`].
 pub fn clogged(
-    scene: &Scene,
+    scene: &Silo,
     crossings: &[ds::Crossing],
     t_open: f64,
     now: f64,
@@ -160,9 +160,9 @@ pub fn clogged(
 mod tests {
     use super::*;
 
-    fn scene(outlet_radius: f64) -> Scene {
+    fn scene(outlet_radius: f64) -> Silo {
         let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenes/tiny_R04.toml");
-        let mut s = Scene::from_toml(&std::fs::read_to_string(path).unwrap()).unwrap();
+        let mut s = Silo::from_toml(&std::fs::read_to_string(path).unwrap()).unwrap();
         s.outlet.radius = outlet_radius;
         s
     }

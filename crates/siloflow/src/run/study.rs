@@ -7,7 +7,7 @@ use super::fill::StageLog;
 use super::timing::Timing;
 use crate::guard::GuardState;
 use crate::rng::Rng;
-use crate::scene::Scene;
+use crate::scene::Silo;
 use crate::summary::Outcome;
 use dem_sampling as ds;
 use serde::{Deserialize, Serialize};
@@ -99,7 +99,7 @@ pub(super) struct Study {
 
 impl Study {
     /// The study at the start of the fill.
-    pub fn new(scene: &Scene, fill_only: bool) -> Self {
+    pub fn new(scene: &Silo, fill_only: bool) -> Self {
         Study {
             fill_only,
             rng: Rng::new(scene.run.seed).state(),
@@ -130,7 +130,7 @@ impl Study {
 
     /// A discharge's study, begun afresh when the fill of the same run has settled: it keeps the
     /// run's costs and output schedule, nothing of the fill's measurements.
-    pub fn after_fill(&self, scene: &Scene) -> Self {
+    pub fn after_fill(&self, scene: &Silo) -> Self {
         Study {
             wall_time: self.wall_time,
             particle_steps: self.particle_steps,

@@ -15,7 +15,7 @@
 
 use super::{nan_as_json as nan_to_null, RunError};
 use crate::files;
-use crate::scene::Scene;
+use crate::scene::Silo;
 use crate::summary::{finite, FluxDecomposition, ProfileSe, Term, WindowResults};
 use crate::tables::{self, Profiles};
 use arrow::record_batch::RecordBatch;
@@ -46,7 +46,7 @@ pub struct WindowScene {
 
 impl WindowScene {
     /// The scene's values.
-    pub fn of(scene: &Scene) -> Self {
+    pub fn of(scene: &Silo) -> Self {
         WindowScene {
             mass: scene.sphere_mass(),
             density: scene.material.density,

@@ -2,7 +2,7 @@
 
 #![allow(dead_code)]
 
-use siloflow::scene::Scene;
+use siloflow::scene::Silo;
 use std::path::{Path, PathBuf};
 
 /// A fresh temporary directory (`tempfile`), removed when dropped. It reads as a [`Path`]
@@ -43,8 +43,8 @@ pub fn tmp(name: &str) -> TmpDir {
 /// of a 0.1 s transient and 0.4 s of sampling (shorter than the steadiness test's 1 s, so they
 /// must be fixed), on one thread (a few seconds a run). A test of the stop rules lengthens the
 /// windows and sets `discharge.fixed_windows = false`.
-pub fn micro() -> Scene {
-    let mut s = Scene::from_file(Path::new(concat!(
+pub fn micro() -> Silo {
+    let mut s = Silo::from_file(Path::new(concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/../../scenes/tiny_R04.toml"
     )))

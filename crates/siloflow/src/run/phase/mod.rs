@@ -18,7 +18,7 @@ mod filling;
 use super::finish::Sampler;
 use super::study::Study;
 use super::RunError;
-use crate::scene::{FillStage, Scene};
+use crate::scene::{FillStage, Silo};
 use dem_core::Simulation;
 use std::sync::atomic::AtomicBool;
 
@@ -27,7 +27,7 @@ pub(super) use super::progress::Progress;
 /// A fill stage: pouring and settling with the outlet closed.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(super) struct Filling {
-    /// Index into [`Scene::fill_stages`].
+    /// Index into [`Silo::fill_stages`].
     pub stage: u32,
     /// Simulated time at which this stage began, s.
     pub start: f64,
@@ -47,7 +47,7 @@ impl Filling {
     }
 
     /// The engine's stiffness and Δt now.
-    pub fn engine_stage(&self, scene: &Scene) -> FillStage {
+    pub fn engine_stage(&self, scene: &Silo) -> FillStage {
         self.ramp_now
             .unwrap_or(scene.fill_stages()[self.stage as usize])
     }
@@ -122,7 +122,7 @@ impl Phase {
     }
 
     /// The fill stage's stiffness and Δt, for the engine (None: the discharge's).
-    pub fn fill_stage(&self, scene: &Scene) -> Option<FillStage> {
+    pub fn fill_stage(&self, scene: &Silo) -> Option<FillStage> {
         match self {
             Phase::Fill(f) => Some(f.engine_stage(scene)),
             _ => None,
@@ -180,7 +180,7 @@ impl From<RunError> for Halt {
 
 /// What a phase advances with.
 pub(super) struct Advance<'a> {
-    pub scene: &'a Scene,
+    pub scene: &'a Silo,
     pub sim: &'a mut Simulation,
     pub study: &'a mut Study,
     pub sampler: &'a Sampler,
