@@ -23,7 +23,7 @@
 mod args;
 
 use siloflow::run::{self, RunOptions};
-use siloflow::scene::Scene;
+use siloflow::scene::Silo;
 use std::path::{Path, PathBuf};
 
 fn copy_dir(from: &Path, to: &Path) {
@@ -72,7 +72,7 @@ fn main() {
         }
     };
     let scene_path = scene_file.unwrap_or_else(|| dir.join("scene.toml"));
-    let scene = Scene::from_file(&scene_path).unwrap_or_else(|e| panic!("{e}"));
+    let scene = Silo::from_file(&scene_path).unwrap_or_else(|e| panic!("{e}"));
     let start = if resuming {
         // The checkpoint's driver part (JSON after the 19-byte magic, the format and its
         // length) holds the time it was taken at.

@@ -11,6 +11,11 @@
 #                                              stiff_R06_dt1e-6, one fill per seed, into runs/dt_kn1e8/
 #   bash scripts/paper_study.sh dt-report DIR  the paired differences of the time-step runs into DIR
 #                                              (with the work tree's installed package)
+#   bash scripts/paper_study.sh paper          the paper's radii, R = 7, 9, 11, 13 r_p at t_c/20
+#                                              (scenes/paper_R*_tc20.toml, frozen on the first call
+#                                              into runs/paper/scenes/ with the commit they came
+#                                              from), seed 1, one thread, each opened on the fill
+#                                              above: runs/paper/runs/scene=*/seed=1/
 #   bash scripts/paper_study.sh status         where each run stands
 #
 # Every command but pin and dt-report uses the newest runs/pinned-* (or PINNED=runs/pinned-<short>) and the
@@ -64,6 +69,16 @@ dt)
     activate
     siloflow sweep "$SCENES/stiff_R06_tc20.toml" "$SCENES/stiff_R06_dt1e-6.toml" --out runs/dt_kn1e8 \
         --seed-list "$@" --workers 1 --threads-per-worker 1
+    ;;
+paper)
+    activate
+    mkdir -p runs/paper/scenes
+    if [ ! -e runs/paper/scenes/COMMIT ]; then
+        cp scenes/paper_R*_tc20.toml runs/paper/scenes/
+        git log -1 --format=%H -- scenes/paper_R09_tc20.toml > runs/paper/scenes/COMMIT
+    fi
+    siloflow sweep runs/paper/scenes/paper_R*_tc20.toml --out runs/paper --seed-list 1 \
+        --workers 1 --threads-per-worker 1
     ;;
 dt-report)
     # The analysis runs from the work tree's installed package (pip install .), which may be newer
