@@ -59,7 +59,14 @@ __all__ = [
 FORMAT: int = _core.SUMMARY_FORMAT
 
 
-class RunStatus(str, enum.Enum):
+class _Word(str, enum.Enum):
+    """A word of the summary: a ``str`` that prints as itself."""
+
+    def __str__(self) -> str:
+        return str(self.value)
+
+
+class RunStatus(_Word):
     """How a run or a fill ended. A ``str``: ``status == "finished"`` holds for ``FINISHED``."""
 
     #: A discharge reached the end of its sampling window.
@@ -75,9 +82,6 @@ class RunStatus(str, enum.Enum):
     #: Stopped by the run-time guard or an engine failure; the detail says why.
     STOPPED = "stopped"
 
-    def __str__(self) -> str:
-        return self.value
-
     @property
     def resumable(self) -> bool:
         """Whether resuming continues the run from its checkpoint."""
@@ -90,7 +94,7 @@ class RunStatus(str, enum.Enum):
         return f"{head}{sep} {detail}" if detail else head
 
 
-class SteadinessFlag(str, enum.Enum):
+class SteadinessFlag(_Word):
     """A reason to doubt that the sampling window is steady (docs/physics.md §9)."""
 
     TRANSIENT_AT_BOUND = "transient_at_bound"
@@ -99,9 +103,6 @@ class SteadinessFlag(str, enum.Enum):
     WINDOW_TOO_SHORT = "window_too_short"
     SERIES_NOT_STEADY = "series_not_steady"
     STEADY_START_AFTER_SAMPLING = "steady_start_after_sampling"
-
-    def __str__(self) -> str:
-        return self.value
 
 
 @dataclass(frozen=True)
@@ -369,8 +370,6 @@ class _DictAccess:
     """Reading a summary as the dict it used to be: deprecated."""
 
     _raw: dict[str, Any]
-    status: RunStatus
-    status_detail: Optional[str]
 
     def _warn(self) -> None:
         warnings.warn(
@@ -399,6 +398,20 @@ class _DictAccess:
         """The summary as JSON of the current format (what the engine's reader returned)."""
         return self._raw
 
+
+
+@dataclass(frozen=True)
+class _Header(_DictAccess):
+    """What both files begin with: the format, the program that wrote it, how the run ended."""
+
+    format: int
+    siloflow_version: str
+    build: Build
+    #: Whether the run reached its end (a discharge finished or clogged, a fill settled).
+    complete: bool
+    status: RunStatus
+    status_detail: Optional[str]
+
     @property
     def status_sentence(self) -> str:
         """The status as one sentence ("clogged: no sphere left ...")."""
@@ -406,16 +419,9 @@ class _DictAccess:
 
 
 @dataclass(frozen=True)
-class RunSummary(_DictAccess):
+class RunSummary(_Header):
     """``run.json``: what a discharge run measured and what it cost."""
 
-    format: int
-    siloflow_version: str
-    build: Build
-    #: Whether the run reached its end (finished or clogged).
-    complete: bool
-    status: RunStatus
-    status_detail: Optional[str]
     #: The scene as run, in the scene file's schema.
     scene: dict[str, Any]
     seed: int
@@ -452,16 +458,9 @@ class RunSummary(_DictAccess):
 
 
 @dataclass(frozen=True)
-class FillSummary(_DictAccess):
+class FillSummary(_Header):
     """``fill.json``: what a fill left and what it cost."""
 
-    format: int
-    siloflow_version: str
-    build: Build
-    #: Whether the fill settled.
-    complete: bool
-    status: RunStatus
-    status_detail: Optional[str]
     seed: int
     threads: int
     simulated_time_s: float

@@ -4,7 +4,7 @@
 
 use crate::convert::value_error;
 use pyo3::prelude::*;
-use siloflow::summary::{FillSummary, RunSummary, FORMAT};
+use siloflow::summary::{FillSummary, RunSummary, SummaryFile, FORMAT};
 use std::path::PathBuf;
 
 /// The summary at `path` (`run.json`, or `fill.json` with `fill`) as JSON of the current

@@ -10,6 +10,7 @@ use crate::demo;
 use crate::run::fill::FillReport;
 use crate::run::{RunError, RunOptions, WallClock};
 use crate::scene::Silo;
+use crate::summary::SummaryFile;
 use crate::summary::{RunStatus, Steadiness};
 use clap::{Parser, Subcommand};
 use std::ffi::OsString;
@@ -320,7 +321,7 @@ where
                 summary.wall_time_s,
                 out.display()
             );
-            if summary.status == RunStatus::Interrupted {
+            if summary.header.status == RunStatus::Interrupted {
                 return Err(RunError::Interrupted(format!(
                     "interrupted at t = {} s; continue with: siloflow fill --resume {}",
                     summary.simulated_time_s,
@@ -359,7 +360,7 @@ where
                 steadiness_words(summary.steadiness.as_ref()),
                 out.display()
             );
-            if summary.status == RunStatus::Interrupted {
+            if summary.header.status == RunStatus::Interrupted {
                 return Err(RunError::Interrupted(format!(
                     "interrupted at t = {} s; continue with: siloflow run --resume {}",
                     summary.simulated_time_s,

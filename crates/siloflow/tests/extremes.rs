@@ -8,6 +8,7 @@ use siloflow::files::read_parquet;
 use siloflow::guard::{Action, GuardSection, GuardState, Verdict};
 use siloflow::run::{run, RunOptions};
 use siloflow::scene::Silo;
+use siloflow::summary::SummaryFile;
 use std::path::Path;
 
 fn tmp(name: &str) -> common::TmpDir {
@@ -160,9 +161,9 @@ fn guard_warns_and_goes_on_or_stops_with_the_event_in_run_json() {
     assert!(err.contains("guard.max_overlap"), "{err}");
     assert!(err.contains("run.json"), "{err}");
     let sum = siloflow::summary::RunSummary::read(&out.join("run.json")).unwrap();
-    assert!(!sum.complete);
-    assert_eq!(sum.status, siloflow::summary::RunStatus::Stopped);
-    let detail = sum.status_detail.as_deref().unwrap_or_default();
+    assert!(!sum.header.complete);
+    assert_eq!(sum.header.status, siloflow::summary::RunStatus::Stopped);
+    let detail = sum.header.status_detail.as_deref().unwrap_or_default();
     assert!(detail.contains("guard.max_overlap"), "{detail}");
     assert_eq!(sum.guard.unwrap().events[0].action, Action::Stop);
 }

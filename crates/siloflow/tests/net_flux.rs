@@ -13,6 +13,7 @@ use dem_core::{
 use dem_sampling as ds;
 use siloflow::files::read_parquet;
 use siloflow::run::{fill, run, run_from, step_crossings, RunError, RunOptions};
+use siloflow::summary::SummaryFile;
 use std::path::Path;
 
 /// Records the crossings before every step, and once the sphere is 4 mm below the plane kicks it

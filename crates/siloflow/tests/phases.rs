@@ -5,6 +5,7 @@ mod common;
 use siloflow::files::read_parquet;
 use siloflow::run::{fill, run, run_from, RunOptions, WallClock};
 use siloflow::scene::Silo;
+use siloflow::summary::SummaryFile;
 use std::path::Path;
 
 fn tmp(name: &str) -> common::TmpDir {

@@ -6,6 +6,7 @@
 use dem_sampling::FlowInterval;
 use siloflow::run::{run, RunOptions};
 use siloflow::scene::Silo;
+use siloflow::summary::SummaryFile;
 use std::path::Path;
 
 #[test]

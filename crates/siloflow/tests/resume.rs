@@ -5,6 +5,7 @@
 use siloflow::files::read_parquet;
 use siloflow::run::{run, RunOptions};
 use siloflow::scene::Silo;
+use siloflow::summary::SummaryFile;
 use std::path::Path;
 
 mod common;

@@ -10,6 +10,7 @@ use super::study::Study;
 use super::{RunError, RunOptions, CHECKPOINT};
 use crate::guard::Verdict;
 use crate::scene::Silo;
+use crate::summary::SummaryFile;
 use crate::summary::{Outcome, RunStatus, Summary};
 use dem_core::{Simulation, StepTimings};
 use std::sync::atomic::Ordering;

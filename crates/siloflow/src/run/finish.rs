@@ -15,9 +15,9 @@ use crate::guard::GuardSection;
 use crate::guard::GuardState;
 use crate::scene::Silo;
 use crate::summary::{
-    finite, EnergyAtEnd, EnergyBudget, ErrorBudget, FillSummary, GuardRecord, Outcome,
+    finite, EnergyAtEnd, EnergyBudget, ErrorBudget, FillSummary, GuardRecord, Header, Outcome,
     PhaseWallTimes, Phases, Results, RunStatus, RunSummary, Steadiness, SteadinessFlag,
-    SteadyState, WindowSteadiness, FORMAT,
+    SteadyState, SummaryFile, WindowSteadiness,
 };
 use crate::tables::{self, PackingSnapshot};
 use dem_core::Simulation;
@@ -280,23 +280,9 @@ pub fn finish(scene: &Silo, f: &Finished<'_>, out: &Path) -> Result<RunSummary, 
     };
     let kinetic = e.kinetic_translational + e.kinetic_rotational;
     let elastic = e.elastic_normal + e.elastic_tangential;
-    let outcome = st.status.clone().unwrap_or_else(|| {
-        if complete {
-            Outcome::new(RunStatus::Finished, None)
-        } else {
-            Outcome::new(
-                RunStatus::StoppedEarly,
-                Some("continue with --resume".into()),
-            )
-        }
-    });
+    let outcome = outcome(st, complete, RunStatus::Finished, "continue with --resume");
     let summary = RunSummary {
-        format: FORMAT,
-        siloflow_version: env!("CARGO_PKG_VERSION").into(),
-        build: crate::provenance::build(),
-        complete,
-        status: outcome.status,
-        status_detail: outcome.detail,
+        header: Header::now(complete, outcome),
         scene: serde_json::to_value(scene).map_err(|e| RunError::Failed(e.to_string()))?,
         seed: scene.run.seed,
         threads,
@@ -367,6 +353,15 @@ pub fn finish(scene: &Silo, f: &Finished<'_>, out: &Path) -> Result<RunSummary, 
     Ok(summary)
 }
 
+/// How the study ended: what stopped it, else `done` when complete, else stopped early with how
+/// to continue.
+fn outcome(st: &Study, complete: bool, done: RunStatus, resume: &str) -> Outcome {
+    st.status.clone().unwrap_or_else(|| match complete {
+        true => Outcome::new(done, None),
+        false => Outcome::new(RunStatus::StoppedEarly, Some(resume.into())),
+    })
+}
+
 /// The fill report a study carries as JSON (null: not settled), typed.
 fn fill_report(v: &serde_json::Value) -> Result<Option<crate::run::fill::FillReport>, RunError> {
     serde_json::from_value(v.clone())
@@ -394,23 +389,14 @@ pub fn fill_summary(
     threads: usize,
     complete: bool,
 ) -> Result<FillSummary, RunError> {
-    let outcome = st.status.clone().unwrap_or_else(|| {
-        if complete {
-            Outcome::new(RunStatus::Settled, None)
-        } else {
-            Outcome::new(
-                RunStatus::StoppedEarly,
-                Some("continue with siloflow fill --resume".into()),
-            )
-        }
-    });
-    Ok(FillSummary {
-        format: FORMAT,
-        siloflow_version: env!("CARGO_PKG_VERSION").into(),
-        build: crate::provenance::build(),
+    let outcome = outcome(
+        st,
         complete,
-        status: outcome.status,
-        status_detail: outcome.detail,
+        RunStatus::Settled,
+        "continue with siloflow fill --resume",
+    );
+    Ok(FillSummary {
+        header: Header::now(complete, outcome),
         seed: scene.run.seed,
         threads,
         simulated_time_s: sim.time(),

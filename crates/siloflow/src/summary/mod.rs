@@ -27,20 +27,41 @@ use std::path::Path;
 /// The format of the `run.json` and `fill.json` this siloflow writes.
 pub const FORMAT: u32 = 2;
 
-/// `run.json`: what a discharge run measured and what it cost.
+/// What both files begin with: the format, the program that wrote it, and how the run ended.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct RunSummary {
+pub struct Header {
     /// The file's format ([`FORMAT`]).
     pub format: u32,
     /// The siloflow that wrote it.
     pub siloflow_version: String,
     #[serde(default)]
     pub build: Build,
-    /// Whether the run reached its end (finished or clogged).
+    /// Whether the run reached its end (a discharge finished or clogged, a fill settled).
     pub complete: bool,
     /// How it ended, and the particulars (the clog's times, the guard's reason, …).
     pub status: RunStatus,
     pub status_detail: Option<String>,
+}
+
+impl Header {
+    /// The header this siloflow writes for a run that ended so.
+    pub fn now(complete: bool, outcome: Outcome) -> Self {
+        Header {
+            format: FORMAT,
+            siloflow_version: env!("CARGO_PKG_VERSION").into(),
+            build: crate::provenance::build(),
+            complete,
+            status: outcome.status,
+            status_detail: outcome.detail,
+        }
+    }
+}
+
+/// `run.json`: what a discharge run measured and what it cost.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunSummary {
+    #[serde(flatten)]
+    pub header: Header,
     /// The scene as run, in the scene file's schema.
     pub scene: serde_json::Value,
     pub seed: u64,
@@ -90,15 +111,8 @@ pub struct RunSummary {
 /// `fill.json`: what a fill left and what it cost.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct FillSummary {
-    /// The file's format ([`FORMAT`]).
-    pub format: u32,
-    pub siloflow_version: String,
-    #[serde(default)]
-    pub build: Build,
-    /// Whether the fill settled.
-    pub complete: bool,
-    pub status: RunStatus,
-    pub status_detail: Option<String>,
+    #[serde(flatten)]
+    pub header: Header,
     pub seed: u64,
     pub threads: usize,
     pub simulated_time_s: f64,
@@ -176,47 +190,55 @@ fn read_file(path: &Path) -> Result<serde_json::Value, SummaryError> {
         .map_err(|e| SummaryError(format!("{}: invalid JSON ({e})", path.display())))
 }
 
-impl RunSummary {
-    /// A `run.json` of any format as this type.
-    pub fn from_json(v: serde_json::Value) -> Result<Self, SummaryError> {
-        parse(v, "run.json")
+/// What `run.json` and `fill.json` share: the reader of any format, the writer, the status
+/// sentence.
+pub trait SummaryFile: Serialize + DeserializeOwned {
+    /// The file's name, for the errors of [`Self::from_json`].
+    const FILE: &'static str;
+
+    /// The format, the program, how the run ended.
+    fn header(&self) -> &Header;
+
+    /// How the run ended, and the particulars.
+    fn outcome(&self) -> Outcome {
+        let h = self.header();
+        Outcome::new(h.status, h.status_detail.clone())
     }
 
-    /// Reads a `run.json`.
-    pub fn read(path: &Path) -> Result<Self, SummaryError> {
+    /// A summary of any format as this type.
+    fn from_json(v: serde_json::Value) -> Result<Self, SummaryError> {
+        parse(v, Self::FILE)
+    }
+
+    /// Reads the summary at `path`.
+    fn read(path: &Path) -> Result<Self, SummaryError> {
         parse(read_file(path)?, &path.display().to_string())
+    }
+
+    /// The summary as JSON.
+    fn to_json(&self) -> serde_json::Value {
+        serde_json::to_value(self).expect("a summary is JSON")
     }
 
     /// The status as one sentence ("clogged: no sphere left …").
-    pub fn status_sentence(&self) -> String {
-        self.status.sentence(self.status_detail.as_deref())
-    }
-
-    /// The summary as JSON.
-    pub fn to_json(&self) -> serde_json::Value {
-        serde_json::to_value(self).expect("a RunSummary is JSON")
+    fn status_sentence(&self) -> String {
+        self.outcome().sentence()
     }
 }
 
-impl FillSummary {
-    /// A `fill.json` of any format as this type.
-    pub fn from_json(v: serde_json::Value) -> Result<Self, SummaryError> {
-        parse(v, "fill.json")
-    }
+impl SummaryFile for RunSummary {
+    const FILE: &'static str = "run.json";
 
-    /// Reads a `fill.json`.
-    pub fn read(path: &Path) -> Result<Self, SummaryError> {
-        parse(read_file(path)?, &path.display().to_string())
+    fn header(&self) -> &Header {
+        &self.header
     }
+}
 
-    /// The status as one sentence.
-    pub fn status_sentence(&self) -> String {
-        self.status.sentence(self.status_detail.as_deref())
-    }
+impl SummaryFile for FillSummary {
+    const FILE: &'static str = "fill.json";
 
-    /// The summary as JSON.
-    pub fn to_json(&self) -> serde_json::Value {
-        serde_json::to_value(self).expect("a FillSummary is JSON")
+    fn header(&self) -> &Header {
+        &self.header
     }
 }
 
@@ -239,8 +261,8 @@ impl Summary {
     /// How it ended.
     pub fn status(&self) -> RunStatus {
         match self {
-            Summary::Run(s) => s.status,
-            Summary::Fill(s) => s.status,
+            Summary::Run(s) => s.header.status,
+            Summary::Fill(s) => s.header.status,
         }
     }
 
@@ -307,7 +329,7 @@ mod tests {
         assert!(runs.len() >= 10, "{} run.json under results/", runs.len());
         for p in runs {
             let s = RunSummary::read(&p).unwrap_or_else(|e| panic!("{e}"));
-            assert_eq!(s.format, FORMAT);
+            assert_eq!(s.header.format, FORMAT);
             assert_eq!(
                 RunSummary::from_json(s.to_json()).unwrap(),
                 s,
