@@ -164,7 +164,7 @@ mod tests {
     use crate::radial::velocity_profile;
     use crate::test_rng::SplitMix64;
 
-    use crate::test_crossing as crossing;
+    use crate::Crossing;
 
     /// Independent crossings: the batch SE estimates the same σ/√n as the crossing SE. With
     /// B = 50 batches the estimate of an SE has a relative spread of 1/√(2(B − 1)) = 10 %, so it
@@ -176,7 +176,7 @@ mod tests {
         let xs: Vec<Crossing> = (0..20_000)
             .map(|i| {
                 let t = i as f64 / 20_000.0;
-                crossing(t, 0.1 * rng.next_f64(), -1.0 - 0.3 * rng.normal(), DOWN)
+                Crossing::on_x_axis(t, 0.1 * rng.next_f64(), -1.0 - 0.3 * rng.normal(), DOWN)
             })
             .collect();
         let vp = velocity_profile(&xs, &bins).unwrap();
@@ -202,7 +202,12 @@ mod tests {
         for (j, level) in levels.iter().enumerate() {
             for i in 0..per {
                 let t = (j * per + i) as f64 / (10 * per) as f64;
-                xs.push(crossing(t, 0.05, level + 0.001 * rng.normal(), DOWN));
+                xs.push(Crossing::on_x_axis(
+                    t,
+                    0.05,
+                    level + 0.001 * rng.normal(),
+                    DOWN,
+                ));
             }
         }
         let vp = velocity_profile(&xs, &bins).unwrap();
@@ -222,11 +227,11 @@ mod tests {
         // Two batches: (−1, −1) and (−1, down −2 then up +2 cancelling): S = −3, N = 3.
         let bins = RadialBins::equal_width(0.1, 1).unwrap();
         let xs = [
-            crossing(0.1, 0.05, -1.0, DOWN),
-            crossing(0.2, 0.05, -1.0, DOWN),
-            crossing(0.6, 0.05, -1.0, DOWN),
-            crossing(0.7, 0.05, -2.0, DOWN),
-            crossing(0.8, 0.05, 2.0, UP),
+            Crossing::on_x_axis(0.1, 0.05, -1.0, DOWN),
+            Crossing::on_x_axis(0.2, 0.05, -1.0, DOWN),
+            Crossing::on_x_axis(0.6, 0.05, -1.0, DOWN),
+            Crossing::on_x_axis(0.7, 0.05, -2.0, DOWN),
+            Crossing::on_x_axis(0.8, 0.05, 2.0, UP),
         ];
         let bv = BatchedVelocity::new(&xs, &bins, (0.0, 1.0), 2).unwrap();
         // v = −1; batch 1: S = −2, N = 2 → 0; batch 2: S = −1, N = 1 → 0: no spread.

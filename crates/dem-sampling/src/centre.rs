@@ -244,7 +244,7 @@ pub fn centre_velocity(
 mod tests {
     use super::*;
     use crate::radial::{velocity_profile, RadialBins};
-    use crate::test_crossing;
+    use crate::Crossing;
 
     /// Crossings drawn from the model itself, stratified: the crossing rate per ds is ∝ (1 − s)^p,
     /// so s_i = 1 − (1 − u_i)^(1/(p+1)) with u_i = (i + ½)/N, and each crosses at exactly
@@ -263,7 +263,7 @@ mod tests {
                 let u = (i as f64 + 0.5) / n as f64;
                 let s = 1.0 - (1.0 - u).powf(1.0 / (p + 1.0));
                 let v = -v0 * (1.0 - s).powf(1.0 / nu_v);
-                test_crossing(i as f64 * 1e-5, radius * s.sqrt(), v, crate::DOWN)
+                Crossing::on_x_axis(i as f64 * 1e-5, radius * s.sqrt(), v, crate::DOWN)
             })
             .collect()
     }
@@ -354,7 +354,7 @@ mod tests {
         // Crossings only in the two innermost bins.
         let c: Vec<_> = (0..200)
             .map(|i| {
-                test_crossing(
+                Crossing::on_x_axis(
                     i as f64 * 1e-3,
                     radius * (i % 2) as f64 / 12.0 + 1e-4,
                     -1.0 - 1e-3 * (i % 7) as f64,

@@ -132,6 +132,25 @@ pub struct Crossing {
     pub direction: i8,
 }
 
+impl Crossing {
+    /// A crossing of particle 0 at `time` (s), on the x axis at distance `r` (m) from the axis,
+    /// with vertical velocity `vz` (m/s) and `direction` ([`DOWN`] or [`UP`]), the other
+    /// velocity components zero: the crossing the statistical tests and examples build.
+    pub fn on_x_axis(time: f64, r: f64, vz: f64, direction: i8) -> Self {
+        Crossing {
+            time,
+            id: 0,
+            x: r,
+            y: 0.0,
+            r,
+            vx: 0.0,
+            vy: 0.0,
+            vz,
+            direction,
+        }
+    }
+}
+
 /// The crossings of one particle in one step, in time order: none, one, or two (a dip below the
 /// plane and back, or a rise above it and back). Iterate over it, or take [`Self::as_slice`].
 #[derive(Debug, Clone, Copy, PartialEq)]

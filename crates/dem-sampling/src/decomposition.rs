@@ -316,7 +316,7 @@ mod tests {
     use super::*;
     use crate::crossing::DOWN;
 
-    use crate::test_crossing as crossing;
+    use crate::Crossing;
 
     /// One bin of radius 0.1 m; `k` snapshots at the centres of k equal intervals of [0, 1) s.
     fn times(k: usize) -> Vec<f64> {
@@ -353,7 +353,7 @@ mod tests {
         let mut xs = Vec::new();
         for i in 0..k {
             for j in 0..5 {
-                xs.push(crossing(
+                xs.push(Crossing::on_x_axis(
                     i as f64 / k as f64 + (j as f64 + 0.5) / (5.0 * k as f64),
                     0.05,
                     -1.5,
@@ -391,8 +391,8 @@ mod tests {
         let (u1, u2) = (0.5, 2.0);
         let mut xs = Vec::new();
         for &ti in &t {
-            xs.push(crossing(ti - 0.01, 0.02, -u1, DOWN));
-            xs.push(crossing(ti + 0.01, 0.07, -u2, DOWN));
+            xs.push(Crossing::on_x_axis(ti - 0.01, 0.02, -u1, DOWN));
+            xs.push(Crossing::on_x_axis(ti + 0.01, 0.07, -u2, DOWN));
         }
         let d = flux_decomposition(&xs, &pairs(&t, &p, &c), &bins, (0.0, 1.0), M, RHO, 4).unwrap();
         let arith = 0.5 * (u1 + u2);
@@ -420,7 +420,7 @@ mod tests {
         let c: Vec<Vec<f64>> = (0..k).map(|i| vec![phi0 + sign(i) * delta]).collect();
         let p = c.clone();
         let xs: Vec<Crossing> = (0..k)
-            .map(|i| crossing(t[i], 0.05, -(u0 - sign(i) * eps), DOWN))
+            .map(|i| Crossing::on_x_axis(t[i], 0.05, -(u0 - sign(i) * eps), DOWN))
             .collect();
         let d = flux_decomposition(&xs, &pairs(&t, &p, &c), &bins, (0.0, 1.0), M, RHO, 5).unwrap();
         let want = RHO * area() * delta * eps;
@@ -451,9 +451,9 @@ mod tests {
             let up = rng.next_f64() < 0.05;
             let speed = 0.3 + 2.0 * rng.next_f64();
             xs.push(if up {
-                crossing(time, r, speed, crate::crossing::UP)
+                Crossing::on_x_axis(time, r, speed, crate::crossing::UP)
             } else {
-                crossing(time, r, -speed, DOWN)
+                Crossing::on_x_axis(time, r, -speed, DOWN)
             });
         }
         xs.sort_by(|a, b| a.time.total_cmp(&b.time));

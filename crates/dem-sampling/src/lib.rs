@@ -53,22 +53,6 @@ pub use radial::{
 };
 pub use stats::{BLOCKING_BASE_BLOCKS, BLOCKING_MIN_BLOCKS};
 
-/// A crossing at `r` on the x axis, for the statistical tests.
-#[cfg(test)]
-pub(crate) fn test_crossing(time: f64, r: f64, vz: f64, direction: i8) -> Crossing {
-    Crossing {
-        time,
-        id: 0,
-        x: r,
-        y: 0.0,
-        r,
-        vx: 0.0,
-        vy: 0.0,
-        vz,
-        direction,
-    }
-}
-
 /// A small seeded PRNG for the statistical tests (SplitMix64, Steele, Lea & Flood 2014).
 #[cfg(test)]
 pub(crate) mod test_rng {

@@ -581,17 +581,7 @@ mod tests {
     /// A crossing at radius r on the x axis with vertical speed v_z, its direction from the
     /// sign of v_z (down: +1).
     fn crossing_at(r: f64, vz: f64) -> Crossing {
-        Crossing {
-            time: 0.0,
-            id: 0,
-            x: r,
-            y: 0.0,
-            r,
-            vx: 0.0,
-            vy: 0.0,
-            vz,
-            direction: -vz.signum() as i8,
-        }
+        Crossing::on_x_axis(0.0, r, vz, -vz.signum() as i8)
     }
 
     #[test]
@@ -749,17 +739,7 @@ mod tests {
     #[test]
     fn r_mean_is_direction_weighted() {
         let bins = RadialBins::equal_width(0.1, 2).unwrap();
-        let c = |r: f64, vz: f64, direction: i8| Crossing {
-            time: 0.0,
-            id: 0,
-            x: r,
-            y: 0.0,
-            r,
-            vx: 0.0,
-            vy: 0.0,
-            vz,
-            direction,
-        };
+        let c = |r: f64, vz: f64, direction: i8| Crossing::on_x_axis(0.0, r, vz, direction);
         // Down at 0.01 and 0.03, up and down again at 0.02: r_mean = (0.01 + 0.03 − 0.02 + 0.02)/2.
         let v = velocity_profile(
             &[

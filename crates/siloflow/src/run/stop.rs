@@ -168,17 +168,7 @@ mod tests {
     }
 
     fn crossing(time: f64, direction: i8) -> ds::Crossing {
-        ds::Crossing {
-            time,
-            id: 0,
-            x: 0.0,
-            y: 0.0,
-            r: 0.0,
-            vx: 0.0,
-            vy: 0.0,
-            vz: -(direction as f64),
-            direction,
-        }
+        ds::Crossing::on_x_axis(time, 0.0, -(direction as f64), direction)
     }
 
     /// The one clog rule: more than CLOG_TIME without a downward crossing clogs; an upward
