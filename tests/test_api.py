@@ -103,7 +103,7 @@ def test_silo_run_writes_every_table_and_a_summary(micro_run):
     assert sf.Run(run.out).summary == run.summary
     assert run.summary.results.w_kg_s == r["w_kg_s"]
     # Read as the dict it used to be: the same values, with a warning.
-    with pytest.warns(DeprecationWarning, match="use its attributes"):
+    with pytest.warns(DeprecationWarning, match=r"use its attributes \(\.status\)"):
         assert run.summary["status"] == "finished"
 
 
@@ -120,7 +120,8 @@ def test_replace_and_check(micro_silo):
     s = micro_silo.replace({"run.dt": 5e-6})
     assert s.scene["run"]["dt"] == 5e-6
     d = s.check()
-    assert d["steps_per_contact"] == pytest.approx(2 * micro_silo.check()["steps_per_contact"])
+    assert isinstance(d, sf.silo.SceneCheck) and d.fill_stages[0].kn > 0
+    assert d.steps_per_contact == pytest.approx(2 * micro_silo.check().steps_per_contact)
     assert sf.Silo.from_toml_str(s.to_toml()).scene == s.scene
     with pytest.raises(ValueError, match="unknown field"):
         micro_silo.replace({"run.dtt": 1e-6})

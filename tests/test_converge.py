@@ -81,7 +81,7 @@ def test_study_writes_its_files_and_table(micro_study):
     ref = _row(table, "reference")
     assert ref["status"] == "finished" and ref["w_err"] == 0.0
     dt20 = _row(table, "dt", 20.0)
-    assert json.loads(dt20["overrides"])["run.dt"] == pytest.approx(sf.Silo.from_toml(SCENES / "tiny_R04.toml").check()["t_c_pp"] / 20)
+    assert json.loads(dt20["overrides"])["run.dt"] == pytest.approx(sf.Silo.from_toml(SCENES / "tiny_R04.toml").check().t_c_pp / 20)
     assert dt20["dt_over_tc"] == pytest.approx(1 / 20, rel=1e-9)
     # (Its wall time is measured, not asserted: speed belongs in the benches.)
     assert dt20["wall_time_s"] > 0
@@ -185,7 +185,7 @@ def test_verdict(micro_study):
     assert cmb["speedup_measured"] >= 1.0 and cmb["speedup_model"] >= 1.0
     p = v["paper"]
     assert p["available"] and p["scene"].endswith("paper_R09.toml")
-    own = sf.Silo.from_toml(SCENES / "paper_R09.toml").check()["particle_steps"] * 1e6
+    own = sf.Silo.from_toml(SCENES / "paper_R09.toml").check().particle_steps * 1e6
     assert p["cost_own_s"] == pytest.approx(own / v["reference"]["particle_steps_per_s"])
     assert p["cost_s"] == pytest.approx(p["cost_own_s"] * p["factor"])
     assert p["cost_h"] == pytest.approx(p["cost_s"] / 3600)

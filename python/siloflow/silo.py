@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import os
 import tempfile
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Optional
 
@@ -14,11 +15,12 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from siloflow import _core
+from siloflow._records import DictAccess, from_json
 from siloflow._typing import PathLike
 from siloflow.analysis.run import Run
 from siloflow.summary import FillSummary, read_fill_summary
 
-__all__ = ["Run", "Settled", "Silo"]
+__all__ = ["FillStage", "Run", "SceneCheck", "Settled", "Silo"]
 
 
 class Settled:
@@ -55,6 +57,51 @@ class Settled:
         return f"Settled({str(self.out)!r}, status={self.summary.status.value!r})"
 
 
+@dataclass(frozen=True)
+class FillStage:
+    """One stage of the fill: k_n (N/m) and Δt (s)."""
+
+    kn: float
+    dt: float
+
+
+@dataclass(frozen=True)
+class SceneCheck(DictAccess):
+    """Quantities derived from a scene (``siloflow check``), SI units."""
+
+    #: Particle mass, kg.
+    mass: float
+    #: Particle–particle and particle–wall damping γ_n, kg/s.
+    gamma_n_pp: float
+    gamma_n_pw: float
+    #: Particle–particle and particle–wall contact time, s (None when overdamped).
+    t_c_pp: Optional[float]
+    t_c_pw: Optional[float]
+    #: Fewest steps per contact, and the largest accepted Δt (s).
+    steps_per_contact: float
+    dt_max: float
+    #: The time-step check's warning, if any.
+    warning: Optional[str]
+    #: Height of a settled column at φ = 0.6, m.
+    column_height: float
+    #: Simulated time (s) and particle-steps (millions) with every phase at its upper bound.
+    simulated_time: float
+    particle_steps: float
+    #: The fill's stages, softest first, and the fewest steps per contact in each.
+    fill_stages: list[FillStage]
+    fill_steps_per_contact: list[float]
+    #: Expected simulated time (s) and particle-steps (millions) of the fill.
+    fill_expected_time: float
+    fill_expected_particle_steps: float
+    #: Expected simulated time of the discharge under the stop rules, s.
+    discharge_expected_time: float
+    #: Expected particle-steps of the whole run, millions.
+    expected_particle_steps: float
+    #: Beverloo estimate of W, kg/s.
+    beverloo_w: float
+    _raw: dict[str, Any] = field(default_factory=dict, repr=False, compare=False)
+
+
 class Silo:
     """A silo study scene, validated exactly like ``siloflow check``."""
 
@@ -88,10 +135,9 @@ class Silo:
         scene: dict[str, Any] = json.loads(self._core._scene_json())
         return scene
 
-    def check(self) -> dict[str, Any]:
-        """Derived quantities (masses, γ_n, t_c, steps per contact, stability, cost estimate)."""
-        derived: dict[str, Any] = json.loads(self._core._derived_json())
-        return derived
+    def check(self) -> SceneCheck:
+        """What ``siloflow check`` prints: masses, γ_n, t_c, steps per contact, stability, cost."""
+        return from_json(SceneCheck, json.loads(self._core._derived_json()), "check")
 
     def run(
         self,

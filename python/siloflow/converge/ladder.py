@@ -76,7 +76,7 @@ def build_variants(base: Any, knobs: Sequence[str], ladder: Mapping[str, Sequenc
     scene = base.scene
     derived = base.check()
     dt = float(scene["run"]["dt"])
-    tc = float(derived["t_c_pp"])
+    tc = float(derived.t_c_pp) if derived.t_c_pp is not None else math.nan
     s_ref = tc / dt
     kn = float(scene["material"]["kn"])
     rc = float(scene["container"]["radius"])

@@ -119,9 +119,9 @@ def _paper_cost(paper: Optional[Path], choice: Mapping[str, Mapping[str, Any]], 
     except Exception as e:  # a paper scene that does not parse is reported, not fatal
         return {"available": False, "scene": str(paper), "note": f"cannot read the paper scene: {one_line(e)}"}
     sc = p.scene
-    steps = float(d["particle_steps"]) * 1e6  # check() reports millions
-    s_own = float(d["steps_per_contact"])
-    sim = float(d["simulated_time"])  # fill.max_time + transient + duration (fill bounded above)
+    steps = d.particle_steps * 1e6  # check() reports millions
+    s_own = d.steps_per_contact
+    sim = d.simulated_time  # fill.max_time + transient + duration (fill bounded above)
     dur = float(sc["discharge"]["duration"])
     f_dt = 1.0
     if "dt" in choice and not choice["dt"]["is_reference"]:
