@@ -149,17 +149,7 @@ pub(crate) fn velocity_profile<'py>(
                     )))
                 }
             };
-            Ok(dem_sampling::Crossing {
-                time: 0.0,
-                id: 0,
-                x: r,
-                y: 0.0,
-                r,
-                vx: 0.0,
-                vy: 0.0,
-                vz,
-                direction,
-            })
+            Ok(dem_sampling::Crossing::on_x_axis(0.0, r, vz, direction))
         })
         .collect::<PyResult<Vec<_>>>()?;
     let p = dem_sampling::velocity_profile(&crossings, &bins).map_err(value_error)?;

@@ -29,14 +29,14 @@ use pyo3::prelude::*;
 use scene::PyScene;
 use silo::{cli, PySilo};
 use simulation::PySimulation;
-use summary::{read_summary, SUMMARY_FORMAT};
+use summary::read_summary;
 
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("BLOCKING_BASE_BLOCKS", dem_sampling::BLOCKING_BASE_BLOCKS)?;
     m.add("BLOCKING_MIN_BLOCKS", dem_sampling::BLOCKING_MIN_BLOCKS)?;
-    m.add("SUMMARY_FORMAT", SUMMARY_FORMAT)?;
+    m.add("SUMMARY_FORMAT", siloflow::summary::FORMAT)?;
     m.add_class::<PyMaterial>()?;
     m.add_class::<PyScene>()?;
     m.add_class::<PySimulation>()?;

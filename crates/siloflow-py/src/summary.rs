@@ -4,7 +4,7 @@
 
 use crate::convert::value_error;
 use pyo3::prelude::*;
-use siloflow::summary::{FillSummary, RunSummary, SummaryFile, FORMAT};
+use siloflow::summary::{FillSummary, RunSummary, SummaryFile};
 use std::path::PathBuf;
 
 /// The summary at `path` (`run.json`, or `fill.json` with `fill`) as JSON of the current
@@ -20,6 +20,3 @@ pub(crate) fn read_summary(path: PathBuf, fill: bool) -> PyResult<String> {
     v.map(|v| v.to_string())
         .map_err(|e| value_error(e.to_string()))
 }
-
-/// The format of the summaries this siloflow writes.
-pub(crate) const SUMMARY_FORMAT: u32 = FORMAT;

@@ -257,40 +257,6 @@ pub enum Summary {
     Fill(FillSummary),
 }
 
-impl Summary {
-    /// How it ended.
-    pub fn status(&self) -> RunStatus {
-        match self {
-            Summary::Run(s) => s.header.status,
-            Summary::Fill(s) => s.header.status,
-        }
-    }
-
-    /// The status as one sentence.
-    pub fn status_sentence(&self) -> String {
-        match self {
-            Summary::Run(s) => s.status_sentence(),
-            Summary::Fill(s) => s.status_sentence(),
-        }
-    }
-
-    /// Simulated time at the end, s.
-    pub fn simulated_time_s(&self) -> f64 {
-        match self {
-            Summary::Run(s) => s.simulated_time_s,
-            Summary::Fill(s) => s.simulated_time_s,
-        }
-    }
-
-    /// The summary as JSON (the file's contents).
-    pub fn to_json(&self) -> serde_json::Value {
-        match self {
-            Summary::Run(s) => s.to_json(),
-            Summary::Fill(s) => s.to_json(),
-        }
-    }
-}
-
 /// Reads a number, or null as NaN: for an f64 that serde_json writes as null when it is not
 /// finite.
 pub fn null_as_nan<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
