@@ -4,6 +4,8 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 export CARGO_TERM_COLOR=never
 cargo test --release --workspace --exclude siloflow-py
+# The stiff and extreme suite once more with the pair kernel in mixed precision (docs/physics.md §6).
+DEM_CORE_TEST_PRECISION=mixed cargo test --release -p dem-core --test stability
 # The benchmarks are not run here (timings are not tests), but they must build.
 cargo build --release --benches --workspace --exclude siloflow-py
 python3 -m pip install --quiet --disable-pip-version-check --root-user-action=ignore ".[test]"

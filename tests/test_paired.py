@@ -75,3 +75,17 @@ def test_the_command_says_in_one_line_when_no_seed_is_paired(tmp_path, capsys):
     assert pr.main([str(tmp_path), "--ref", "a", "--test", "b", "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err
     assert err.startswith("error: paired study: no seed has both") and err.count("\n") == 1
+
+
+def test_earlier_pairs_join_the_seeds_whose_runs_are_gone(micro_run):
+    """``merge_pairs``: an earlier table's seeds are added where no run of them is found, a seed
+    with runs keeps its runs' row, and a table of another layout is refused."""
+    run = micro_run
+    now = pr.pair_runs({2: run, 3: run}, {2: run, 3: run})
+    two = now.filter(pl.col("seed") == 2)
+    earlier = pl.concat([two.with_columns(pl.lit(1, dtype=pl.Int64).alias("seed")), two.with_columns(pl.col("ref_W") + 1)])
+    merged = pr.merge_pairs(now, earlier)
+    assert merged["seed"].to_list() == [1, 2, 3]
+    assert merged.filter(pl.col("seed") == 2)["ref_W"].to_list() == now.filter(pl.col("seed") == 2)["ref_W"].to_list()
+    with pytest.raises(ValueError, match="other columns"):
+        pr.merge_pairs(now, earlier.drop("ref_W"))

@@ -1,6 +1,6 @@
 """Type stubs of the compiled engine module ``siloflow._core``."""
 
-from typing import Any, Optional, final
+from typing import Any, Literal, Optional, final
 
 import pyarrow as pa
 
@@ -79,6 +79,7 @@ class SceneConfig:
         orientations: bool = False,
         skin_fraction: float = 0.1,
         sort_interval: int = 1000,
+        precision: Literal["f64", "mixed"] = "f64",
     ) -> SceneConfig: ...
     def add_plane(self, point: tuple[float, float, float], normal: tuple[float, float, float]) -> None: ...
     def add_cylinder(self, radius: float, center: tuple[float, float] = (0.0, 0.0)) -> None: ...
@@ -91,6 +92,8 @@ class SceneConfig:
     def gravity(self) -> tuple[float, float, float]: ...
     @property
     def orientations(self) -> bool: ...
+    @property
+    def precision(self) -> str: ...
     def walls(self) -> list[dict[str, object]]: ...
 
 @final

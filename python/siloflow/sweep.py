@@ -100,12 +100,12 @@ def _scene_silo(task: Task) -> Silo:
 def _fill_key(silo: Silo) -> str:
     """The settled state's identity: the whole scene but the sections the discharge alone reads
     (the fill's checks follow the output and guard settings), threads aside (the engine gives
-    the same bits for any thread count). The fill's stages follow run.dt, unless
-    ``fill.steps_per_contact`` sets their own time steps: then run.dt is left out too, and
-    scenes that differ only in the discharge's Δt share one fill."""
+    the same bits for any thread count) and run.precision (the fill always runs in f64). The
+    fill's stages follow run.dt, unless ``fill.steps_per_contact`` sets their own time steps: then
+    run.dt is left out too, and scenes that differ only in the discharge's Δt share one fill."""
     s = {k: v for k, v in silo.scene.items() if k not in _NOT_IN_FILL}
     own_dt = (s.get("fill") or {}).get("steps_per_contact") is not None
-    s["run"] = {k: v for k, v in s.get("run", {}).items() if k != "threads" and not (own_dt and k == "dt")}
+    s["run"] = {k: v for k, v in s.get("run", {}).items() if k not in ("threads", "precision") and not (own_dt and k == "dt")}
     return _sha(json.dumps(s, sort_keys=True))
 
 

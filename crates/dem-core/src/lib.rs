@@ -28,6 +28,7 @@ pub mod neighbor;
 pub mod observer;
 pub mod overlap;
 pub mod particles;
+pub mod precision;
 pub mod simulation;
 pub mod state;
 pub mod timing;
@@ -38,6 +39,7 @@ pub use forces::WallList;
 pub use material::{ContactTimes, Material};
 pub use overlap::{OverlapPolicy, RelaxReport};
 pub use particles::{Particles, Vec3};
+pub use precision::Precision;
 pub use simulation::{
     BroadPhaseStats, ContactRecord, Energy, Health, NonFiniteValue, ParticleInit, PlaneCandidate,
     PlaneWatch, Relocation, Safeguards, SceneConfig, Simulation, StepObserver,

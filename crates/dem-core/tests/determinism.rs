@@ -3,10 +3,20 @@
 
 mod common;
 use common::*;
-use dem_core::{ParticleInit, SceneConfig, Simulation, Vec3, Wall};
+use dem_core::{ParticleInit, Precision, SceneConfig, Simulation, Vec3, Wall};
 
 fn column(threads: usize, orientations: bool, friction: f64) -> Simulation {
+    column_in(Precision::F64, threads, orientations, friction)
+}
+
+fn column_in(
+    precision: Precision,
+    threads: usize,
+    orientations: bool,
+    friction: f64,
+) -> Simulation {
     let mut cfg = SceneConfig::new(material(0.9, friction, false), 1e-6);
+    cfg.precision = precision;
     cfg.track_orientation = orientations;
     cfg.sort_interval = 500;
     cfg.walls.push(Wall::OrificePlate {
@@ -88,6 +98,30 @@ fn one_two_and_three_threads_give_identical_bits() {
     assert!(!one.contacts().is_empty());
     assert_identical(&one, &two);
     assert_identical(&one, &three);
+}
+
+/// The mixed-precision kernel is deterministic too: each contact is evaluated alone in f32 and
+/// the sums keep their f64 order. It is a different arithmetic, so its bits differ from f64's.
+#[test]
+fn mixed_precision_gives_identical_bits_for_any_thread_count() {
+    for friction in [0.5, 0.0] {
+        let mut one = column_in(Precision::Mixed, 1, false, friction);
+        let mut two = column_in(Precision::Mixed, 2, false, friction);
+        let mut three = column_in(Precision::Mixed, 3, false, friction);
+        let mut f64_path = column_in(Precision::F64, 1, false, friction);
+        for s in [&mut one, &mut two, &mut three, &mut f64_path] {
+            s.step(2000).unwrap();
+        }
+        assert!(one.stats().rebuilds > 2 && !one.contacts().is_empty());
+        assert_identical(&one, &two);
+        assert_identical(&one, &three);
+        let differ = (0..one.particles().len())
+            .any(|k| one.particles().vel[k] != f64_path.particles().vel[k]);
+        assert!(
+            differ,
+            "mixed precision gave f64's bits: is the mixed kernel running?"
+        );
+    }
 }
 
 #[test]

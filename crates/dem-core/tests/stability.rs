@@ -16,6 +16,11 @@
 //!   coefficients that depend on where they fall between steps; the bounds take the worst phases.
 //! * **Sampling.** Quantities are read at step ends: a maximum is missed by ≤ (ω₀Δt)²/8 of itself.
 //! * **Round-off.** ε = 2.2e-16 per operation; bounds are stated where they matter.
+//!
+//! The suite runs in either arithmetic of the pair kernel (`common::test_precision`; the walls
+//! are f64 in both). In mixed precision a contact's force carries a further relative error of at
+//! most K u per evaluation (u = 2⁻²⁴, K = 32; derived in `tests/mixed_precision.rs`), and the
+//! tolerances below that are tighter than the O(w²) terms name it where it enters.
 
 mod common;
 use common::contact_model::{
@@ -30,6 +35,20 @@ use dem_core::{
 };
 
 const EPS: f64 = f64::EPSILON;
+/// f32's unit roundoff, and the roundings per evaluation of the mixed kernel's law
+/// (`tests/mixed_precision.rs`).
+const U_MIXED: f64 = f32::EPSILON as f64 / 2.0;
+const K_MIXED: f64 = 32.0;
+
+/// K u × `scale` when the suite runs in mixed precision, else 0: the extra error of the f32 law
+/// on a quantity whose f64 error model is `scale` (in units of K u).
+fn mixed_bound(scale: f64) -> f64 {
+    if common::test_precision() == dem_core::Precision::Mixed {
+        K_MIXED * U_MIXED * scale
+    } else {
+        0.0
+    }
+}
 const G: f64 = 10.0;
 
 /// The paper's beads with stiffness `kn`, restitution `e`, friction `mu`, unclipped.
@@ -289,8 +308,12 @@ fn stiffness_sweep_restitution_peak_overlap_and_refused_time_step() {
             match reference {
                 None => reference = Some((scaled.0, scaled.1)),
                 Some((e_ref, p_ref)) => {
-                    // The reference (k_n = 1e4) has the smallest round-off; allow both.
-                    let tol = 2.0 * round_off + 1e3 * EPS;
+                    // The reference (k_n = 1e4) has the smallest round-off; allow both. In
+                    // mixed precision each run's e and scaled peak differ from f64's by at most
+                    // K u (2 + 6ζ) (tests/mixed_precision.rs; the peak through the energy norm,
+                    // ω₀|Δx|/v₀), and f32's rounding is not scale-free: allow it for both runs.
+                    let tol =
+                        2.0 * round_off + 1e3 * EPS + mixed_bound(2.0 * (2.0 + 6.0 * ct.zeta));
                     assert!(
                             (scaled.0 - e_ref).abs() <= tol && (scaled.1 - p_ref).abs() <= tol,
                             "{target:?} kn={kn:e}: not similar to k_n = 1e4: e {} vs {e_ref}, peak {} vs {p_ref} (tol {tol:e})",
@@ -354,7 +377,7 @@ fn bouncing(u: f64, bounces: usize) -> (f64, f64, f64, f64) {
     let m = mat.sphere_mass(R);
     let ct = mat.contact_times(m);
     let dt = ct.t_c.unwrap() / 50.0;
-    let mut cfg = SceneConfig::new(mat, dt);
+    let mut cfg = common::scene(mat, dt);
     cfg.walls
         .push(Wall::plane(Vec3::zeros(), Vec3::z()).unwrap());
     let mut sim = Simulation::new(cfg, 1).unwrap();
@@ -467,8 +490,14 @@ fn elastic_collisions_of_unequal_spheres_conserve_energy_and_momentum() {
         // Central forces: Σ m x × v is conserved by VV up to the same kind of round-off, with
         // arms of at most 4 r.
         let dl = (sim.angular_momentum() - l0).norm();
+        // In mixed precision the force leaves the line of centres by at most 4u of itself (n's
+        // components carry 3 roundings, the product one), a torque |d × F| ≤ 4u (r₁ + r₂)|F|
+        // of the pair, over an impulse Σ|F|Δt ≤ 2 m_eff |v_rel| (e = 1).
+        let m_eff = reduced_mass(m1, m2);
+        let v_rel = (Vec3::new(0.8, 0.1, 0.0) - Vec3::new(-1.2, 0.0, 0.05)).norm();
+        let non_central = mixed_bound(4.0 / K_MIXED * (r1 + r2) * 2.0 * m_eff * v_rel);
         assert!(
-            dl <= 8.0 * EPS * scale * 4.0 * R * steps as f64,
+            dl <= 8.0 * EPS * scale * 4.0 * R * steps as f64 + non_central,
             "b={b}: |dL| = {dl:e}"
         );
         let de = (sim.energy().total() - e0).abs() / e0;
@@ -503,7 +532,7 @@ fn near_critical_and_critical_contacts_settle_at_the_static_overlap() {
                 };
                 let m = mat.sphere_mass(R);
                 let ct = mat.contact_times(m);
-                let mut cfg = SceneConfig::new(mat, 1.0);
+                let mut cfg = common::scene(mat, 1.0);
                 cfg.walls
                     .push(Wall::plane(Vec3::zeros(), Vec3::z()).unwrap());
                 cfg.dt = largest_dt_for(mat, true);
@@ -654,7 +683,7 @@ fn near_critical_impacts_restitution_with_and_without_clipping() {
 fn incline(mat: Material, theta_deg: f64) -> (Simulation, f64) {
     let th = theta_deg.to_radians();
     let m = mat.sphere_mass(R);
-    let mut cfg = SceneConfig::new(mat, 1.0);
+    let mut cfg = common::scene(mat, 1.0);
     cfg.gravity = Vec3::new(G * th.sin(), 0.0, -G * th.cos());
     cfg.walls
         .push(Wall::plane(Vec3::zeros(), Vec3::z()).unwrap());
@@ -805,7 +834,7 @@ fn stiff_or_overdamped_tangential_springs_are_refused_at_the_normal_time_step() 
             ..base
         },
     ] {
-        let mut cfg = SceneConfig::new(mat, dt_normal);
+        let mut cfg = common::scene(mat, dt_normal);
         cfg.walls
             .push(Wall::plane(Vec3::zeros(), Vec3::z()).unwrap());
         let mut sim = Simulation::new(cfg, 1).unwrap();
@@ -1111,7 +1140,7 @@ fn frictional_column_at_rest_does_not_creep_or_gain_energy() {
     let mat = paper(1e5, 0.1, 0.5);
     let m = mat.sphere_mass(R);
     let dt = mat.contact_times(reduced_mass(m, m)).t_c.unwrap() / 50.0;
-    let mut cfg = SceneConfig::new(mat, dt);
+    let mut cfg = common::scene(mat, dt);
     cfg.walls
         .push(Wall::plane(Vec3::zeros(), Vec3::z()).unwrap());
     cfg.walls.push(Wall::Cylinder {
@@ -1185,7 +1214,7 @@ fn frictional_column_at_rest_does_not_creep_or_gain_energy() {
 
 #[test]
 fn an_empty_scene_steps_and_reports_nothing() {
-    let mut cfg = SceneConfig::new(paper(1e8, 0.9, 0.5), 1e-6);
+    let mut cfg = common::scene(paper(1e8, 0.9, 0.5), 1e-6);
     cfg.walls = Wall::silo(10.0 * R, 2.0 * R);
     cfg.walls
         .push(Wall::plane(Vec3::new(0.0, 0.0, -1.0), Vec3::z()).unwrap());
@@ -1218,7 +1247,7 @@ fn free_fall_is_exact_to_round_off() {
     // velocity is off by ≤ k ε V (V = max |v|); each drift rounds x by ≤ ε/2 (|x| + |v|Δt) and
     // carries the velocity error: |Δx_N| ≤ ε (N X + V T) / 2 + Δt Σ_k k ε V ≤ ε (N X + V T N) per
     // component (X = max |x|, T = NΔt). A first-order integrator would be off by g Δt t / 2.
-    let mut sim = Simulation::new(SceneConfig::new(paper(1e8, 0.9, 0.5), 5e-6), 1).unwrap();
+    let mut sim = Simulation::new(common::scene(paper(1e8, 0.9, 0.5), 5e-6), 1).unwrap();
     let (x0, v0) = (Vec3::new(0.1, -0.2, 1.0), Vec3::new(0.3, -0.2, 1.5));
     sim.add_particles(&[ParticleInit {
         velocity: v0,
@@ -1275,7 +1304,7 @@ fn non_finite_input_is_refused_everywhere_with_the_field_name() {
     let bad = [f64::NAN, f64::INFINITY, f64::NEG_INFINITY];
     let good = paper(1e8, 0.9, 0.5);
     let cfg = || {
-        let mut c = SceneConfig::new(good, 1e-6);
+        let mut c = common::scene(good, 1e-6);
         c.walls = Wall::silo(10.0 * R, 2.0 * R);
         c
     };
@@ -1517,7 +1546,7 @@ fn a_nan_produced_during_a_run_stops_it_with_the_particle_and_step() {
     // the first force evaluation is NaN; positions then are NaN without an infinite displacement,
     // so no rebuild is forced: the periodic scan finds it at the first multiple of
     // health_interval.
-    let mut cfg = SceneConfig::new(paper(1e8, 0.9, 0.5), 1e-3);
+    let mut cfg = common::scene(paper(1e8, 0.9, 0.5), 1e-3);
     cfg.walls
         .push(Wall::plane(Vec3::zeros(), Vec3::z()).unwrap());
     let mut sim = Simulation::new(cfg, 1).unwrap();
@@ -1572,7 +1601,7 @@ fn an_infinite_position_is_caught_in_the_step_it_appears() {
     // Gravity 1e306 m/s² is finite, but the weight of a 3.9 t sphere overflows: its velocity and
     // position become infinite in the first drift, which forces a neighbour-list rebuild; the scan
     // before the rebuild stops the step (a grid over an infinite extent used to loop forever).
-    let mut cfg = SceneConfig::new(paper(1e8, 0.9, 0.5), 5e-6);
+    let mut cfg = common::scene(paper(1e8, 0.9, 0.5), 5e-6);
     cfg.gravity = Vec3::new(0.0, 0.0, -1e306);
     let mut sim = Simulation::new(cfg, 1).unwrap();
     let ids = sim

@@ -3,7 +3,7 @@
 
 use crate::convert::{value_error, vec3};
 use crate::material::PyMaterial;
-use dem_core::{SceneConfig, Wall};
+use dem_core::{Precision, SceneConfig, Wall};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
@@ -19,7 +19,8 @@ pub(crate) struct PyScene {
 impl PyScene {
     #[new]
     #[pyo3(signature = (material, dt, gravity=(0.0, 0.0, -10.0), orientations=false,
-                        skin_fraction=0.1, sort_interval=1000))]
+                        skin_fraction=0.1, sort_interval=1000, precision="f64"))]
+    #[allow(clippy::too_many_arguments)]
     fn new(
         material: PyMaterial,
         dt: f64,
@@ -27,12 +28,14 @@ impl PyScene {
         orientations: bool,
         skin_fraction: f64,
         sort_interval: u64,
+        precision: &str,
     ) -> PyResult<Self> {
         let mut cfg = SceneConfig::new(material.inner, dt);
         cfg.gravity = vec3("gravity", gravity)?;
         cfg.track_orientation = orientations;
         cfg.skin_fraction = skin_fraction;
         cfg.sort_interval = sort_interval;
+        cfg.precision = Precision::parse("precision", precision).map_err(value_error)?;
         cfg.validate().map_err(value_error)?;
         Ok(PyScene { cfg })
     }
@@ -91,6 +94,11 @@ impl PyScene {
     #[getter]
     fn orientations(&self) -> bool {
         self.cfg.track_orientation
+    }
+    /// The pair kernel's arithmetic: "f64" or "mixed".
+    #[getter]
+    fn precision(&self) -> &'static str {
+        self.cfg.precision.name()
     }
 
     /// The walls as dictionaries (`kind` plus the geometry, m).

@@ -340,6 +340,16 @@ pub struct RunSection {
     /// Verlet skin as a fraction of the particle diameter.
     #[serde(default = "default_skin")]
     pub skin_fraction: f64,
+    /// Arithmetic of the discharge's pair kernel: `"f64"` (the default) or `"mixed"` (the contact
+    /// law in f32 on pair-relative quantities formed in f64, sums in f64; docs/physics.md). The
+    /// fill always runs in f64, so scenes that differ only here share one fill. Written to a
+    /// scene file only when it is not the default.
+    #[serde(default, skip_serializing_if = "is_f64")]
+    pub precision: dem_core::Precision,
+}
+
+fn is_f64(p: &dem_core::Precision) -> bool {
+    *p == dem_core::Precision::F64
 }
 
 fn default_threads() -> usize {

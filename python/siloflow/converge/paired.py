@@ -33,7 +33,15 @@ import numpy as np
 import polars as pl
 from scipy import stats
 
-__all__ = ["PAIRED_QUANTITIES", "pair_runs", "paired_costs", "paired_differences", "run_quantities", "sweep_runs"]
+__all__ = [
+    "PAIRED_QUANTITIES",
+    "merge_pairs",
+    "pair_runs",
+    "paired_costs",
+    "paired_differences",
+    "run_quantities",
+    "sweep_runs",
+]
 
 #: The quantities of a paired study, in the order of its table.
 PAIRED_QUANTITIES = ("W", "v0", "nu_v", "phi0", "nu_phi")
@@ -161,6 +169,16 @@ def paired_costs(pairs: pl.DataFrame) -> pl.DataFrame:
     return df.with_columns((pl.col("discharge_wall_s") / df["discharge_wall_s"][0]).alias("discharge_wall_ratio"))
 
 
+def merge_pairs(pairs: pl.DataFrame, earlier: pl.DataFrame) -> pl.DataFrame:
+    """``pairs`` with the rows of ``earlier`` (a pairs table of the same two scenes) whose seed it
+    lacks, sorted by seed. The columns must be the same: a table of another layout is refused."""
+    if set(earlier.columns) != set(pairs.columns):
+        missing = sorted(set(pairs.columns) ^ set(earlier.columns))
+        raise ValueError(f"the earlier pairs table has other columns ({', '.join(missing)})")
+    extra = earlier.filter(~pl.col("seed").is_in(pairs["seed"].to_list())).select(pairs.columns)
+    return pl.concat([pairs, extra.cast(pairs.schema)]).sort("seed")
+
+
 def sweep_runs(root: Any, scene: str) -> dict[int, Any]:
     """The finished runs of ``scene`` (its file stem) in the sweep root ``root``, by seed."""
     from pathlib import Path
@@ -182,7 +200,9 @@ def sweep_runs(root: Any, scene: str) -> dict[int, Any]:
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m siloflow.converge.paired ROOT --ref SCENE --test SCENE --out DIR``: the paired
     study of two scenes of one sweep; writes pairs.parquet, differences.parquet, costs.parquet
-    and prints the differences. Exit 2 with a one-line reason when no seed has both runs."""
+    and prints the differences. ``--with-pairs FILE`` adds the seeds of an earlier pairs.parquet
+    whose runs are not under ROOT (a seed found in both is taken from its runs). Exit 2 with a
+    one-line reason when no seed has both runs."""
     import argparse
     import sys
     from pathlib import Path
@@ -192,12 +212,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--ref", required=True, help="the reference scene (file stem)")
     p.add_argument("--test", required=True, help="the cheaper scene (file stem)")
     p.add_argument("--out", required=True, help="output directory")
+    p.add_argument("--with-pairs", help="an earlier pairs.parquet: its seeds without runs under ROOT are added")
     a = p.parse_args(argv)
     try:
         pairs = pair_runs(sweep_runs(a.root, a.ref), sweep_runs(a.root, a.test))
     except ValueError as e:
         print(f"error: {e} (finished runs of {a.ref} and {a.test} under {a.root}/runs/)", file=sys.stderr)
         return 2
+    if a.with_pairs:
+        pairs = merge_pairs(pairs, pl.read_parquet(a.with_pairs))
     diff = paired_differences(pairs)
     costs = paired_costs(pairs)
     out = Path(a.out)

@@ -1,10 +1,12 @@
 //! Numbers the contact law is written over: a plain `f64` (walls, diagnostics) or four contacts
-//! at once in SIMD lanes (`wide::f64x4`, the pair kernel). Only IEEE-exact operations are used
-//! (+, −, ×, ÷, √, compare, mask and, select — no fused multiply–add), so a lane computes bit for bit what
-//! the scalar code computes, on any CPU.
+//! at once in SIMD lanes (`wide::f64x4`, the pair kernel), and their single-precision twins, `f32`
+//! and eight contacts in `wide::f32x8`, for the mixed-precision pair kernel
+//! ([`crate::precision`]). Only IEEE-exact operations are used (+, −, ×, ÷, √, compare, mask and,
+//! select — no fused multiply–add), so a lane computes bit for bit what the scalar code of its
+//! width computes, on any CPU.
 
 use std::ops::{Add, Div, Mul, Neg, Sub};
-use wide::f64x4;
+use wide::{f32x8, f64x4};
 
 /// A scalar or a SIMD vector of f64.
 pub trait Real:
@@ -17,8 +19,10 @@ pub trait Real:
 {
     /// Per-lane boolean.
     type Mask: Copy;
-    /// All lanes equal to `x`.
+    /// All lanes equal to `x` (rounded to nearest for a single-precision type).
     fn splat(x: f64) -> Self;
+    /// The machine epsilon of the lanes' type (2⁻⁵² for f64, 2⁻²³ for f32), in every lane.
+    fn epsilon() -> Self;
     /// Square root.
     fn sqrt(self) -> Self;
     /// Lanes where `self > other`.
@@ -43,6 +47,10 @@ impl Real for f64 {
     #[inline(always)]
     fn splat(x: f64) -> Self {
         x
+    }
+    #[inline(always)]
+    fn epsilon() -> Self {
+        f64::EPSILON
     }
     #[inline(always)]
     fn sqrt(self) -> Self {
@@ -81,6 +89,10 @@ impl Real for f64x4 {
         f64x4::splat(x)
     }
     #[inline(always)]
+    fn epsilon() -> Self {
+        f64x4::splat(f64::EPSILON)
+    }
+    #[inline(always)]
     fn sqrt(self) -> Self {
         f64x4::sqrt(self)
     }
@@ -102,6 +114,82 @@ impl Real for f64x4 {
     }
     #[inline(always)]
     fn and(a: f64x4, b: f64x4) -> f64x4 {
+        a & b
+    }
+}
+
+impl Real for f32 {
+    type Mask = bool;
+    #[inline(always)]
+    fn splat(x: f64) -> Self {
+        x as f32
+    }
+    #[inline(always)]
+    fn epsilon() -> Self {
+        f32::EPSILON
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        f32::sqrt(self)
+    }
+    #[inline(always)]
+    fn gt(self, other: Self) -> bool {
+        self > other
+    }
+    #[inline(always)]
+    fn le(self, other: Self) -> bool {
+        self <= other
+    }
+    #[inline(always)]
+    fn select(m: bool, a: Self, b: Self) -> Self {
+        if m {
+            a
+        } else {
+            b
+        }
+    }
+    #[inline(always)]
+    fn any(m: bool) -> bool {
+        m
+    }
+    #[inline(always)]
+    fn and(a: bool, b: bool) -> bool {
+        a & b
+    }
+}
+
+impl Real for f32x8 {
+    type Mask = f32x8;
+    #[inline(always)]
+    fn splat(x: f64) -> Self {
+        f32x8::splat(x as f32)
+    }
+    #[inline(always)]
+    fn epsilon() -> Self {
+        f32x8::splat(f32::EPSILON)
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        f32x8::sqrt(self)
+    }
+    #[inline(always)]
+    fn gt(self, other: Self) -> f32x8 {
+        self.simd_gt(other)
+    }
+    #[inline(always)]
+    fn le(self, other: Self) -> f32x8 {
+        self.simd_le(other)
+    }
+    #[inline(always)]
+    fn select(m: f32x8, a: Self, b: Self) -> Self {
+        m.select(a, b)
+    }
+    #[inline(always)]
+    fn any(m: f32x8) -> bool {
+        m.any()
+    }
+    #[inline(always)]
+    fn and(a: f32x8, b: f32x8) -> f32x8 {
         a & b
     }
 }

@@ -41,7 +41,8 @@ pub struct ContactOutput<T> {
 /// `vrel_hat` its extrapolation to the evaluation time (the dashpots' velocity, see
 /// [`normal`]); `gamma_n` is the damping for this pair's reduced mass. With `resolve`, a contact
 /// whose overlap opened during the drift gets the opening step's weight (off for an evaluation
-/// that does not follow a drift, e.g. the first one).
+/// that does not follow a drift, e.g. the first one). With `change`, the step's change of the
+/// history is reported ([`tangential::HistoryChange`]; untouched without friction).
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 pub fn evaluate<T: Real, const FRICTION: bool>(
@@ -54,6 +55,7 @@ pub fn evaluate<T: Real, const FRICTION: bool>(
     hist: &mut V3<T>,
     dt: f64,
     resolve: bool,
+    change: Option<&mut tangential::HistoryChange<T>>,
 ) -> ContactOutput<T> {
     let vn = vrel.dot(n);
     let vn_hat = vrel_hat.dot(n);
@@ -84,6 +86,7 @@ pub fn evaluate<T: Real, const FRICTION: bool>(
             fn_mag,
             hist,
             dt,
+            change,
         );
         force = force + ft;
         n_cross_ft = n.cross(&ft);

@@ -23,10 +23,24 @@ use super::normal::Opening;
 use crate::material::ContactLaw;
 use crate::particles::Vec3;
 
+/// What a step did to the history, for a caller that keeps the history in a wider type than the
+/// law's lanes (the mixed-precision kernel, [`crate::precision`]): `delta` is the step's change
+/// of ξ (the rotation onto the tangent plane, its length correction and v_t Δt, each formed
+/// directly, not as a difference of rounded elongations), valid where `reset` is clear; where it
+/// is set, ξ was reset to the Coulomb limit and the law's new `hist` is the value itself.
+#[derive(Debug, Clone, Copy)]
+pub struct HistoryChange<T: Real> {
+    /// The step's change of ξ, m.
+    pub delta: V3<T>,
+    /// Lanes whose ξ was reset to the Coulomb limit.
+    pub reset: T::Mask,
+}
+
 /// Tangential force on i (N), updating `hist` (m). `vt`: tangential relative velocity of the
 /// drift (m/s), `vt_hat`: its extrapolation to t_n (m/s), `gamma_t`: tangential damping (kg/s),
 /// `fn_mag`: normal force of the law (N), `opening` and `fn_applied`: the opening step and the
-/// weighted normal force applied (N), `dt`: time step (s).
+/// weighted normal force applied (N), `dt`: time step (s). With `change`, the step's change of
+/// the history is reported too ([`HistoryChange`]).
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 pub fn force<T: Real>(
@@ -40,22 +54,32 @@ pub fn force<T: Real>(
     fn_applied: T,
     hist: &mut V3<T>,
     dt: f64,
+    change: Option<&mut HistoryChange<T>>,
 ) -> V3<T> {
     let zero = T::splat(0.0);
     let mut h = *hist;
+    let track = change.is_some();
+    let mut delta = V3::zero();
     // Rotate the old elongation onto the current tangent plane, keeping its length. The length
-    // correction √(h²/h_p²) = 1 + (h·n)²/(2 h_p²) + … rounds to exactly 1 when (h·n)² ≤ ε h², which
+    // correction √(h²/h_p²) = 1 + (h·n)²/(2 h_p²) + … rounds to exactly 1 when (h·n)² ≤ ε h² (ε of the lanes' type), which
     // is the common case (the normal turns by ~|v_t|Δt/d per step), so the square root and the
     // division are only paid when they change the result.
     let h2 = h.norm2();
     let hn = h.dot(n);
     h = h - n.scale(hn);
-    let rescale = (hn * hn).gt(T::splat(f64::EPSILON) * h2);
+    if track {
+        delta = -n.scale(hn);
+    }
+    let rescale = (hn * hn).gt(T::epsilon() * h2);
     if T::any(rescale) {
         let hp2 = h.norm2();
         let ok = hp2.gt(zero);
         let safe = T::select(ok, hp2, T::splat(1.0));
         let factor = T::select(ok, (h2 / safe).sqrt(), T::splat(1.0));
+        if track {
+            let grow = h.scale(factor - T::splat(1.0));
+            delta = V3::select(rescale, &(delta + grow), &delta);
+        }
         h = V3::select(rescale, &h.scale(factor), &h);
     }
     let step = if opening.any {
@@ -64,6 +88,9 @@ pub fn force<T: Real>(
         T::splat(dt)
     };
     h = h + vt.scale(step);
+    if track {
+        delta = delta + vt.scale(step);
+    }
     let gt = gamma_t;
     let elastic = h.scale(T::splat(law.kt));
     let mut ft = -(elastic + vt_hat.scale(gt));
@@ -78,6 +105,12 @@ pub fn force<T: Real>(
         *hist = V3::select(slide, &reset, &h);
     } else {
         *hist = h;
+    }
+    if let Some(c) = change {
+        *c = HistoryChange {
+            delta,
+            reset: slide,
+        };
     }
     if opening.any {
         // The opening step: the dashpot's jump weighted by w, capped by the weighted F_n.

@@ -1,17 +1,24 @@
 //! The pair pass over the Verlet list: per chunk of rows, *detect* the slots in contact,
-//! evaluate the contact law four at a time in SIMD lanes (*kernel*), resolve the *closing* steps
-//! of pairs just apart, and *gather* each particle's sum in a fixed order (see [`super`]).
+//! evaluate the contact law in SIMD lanes (*kernel*: four at a time in f64, eight in the mixed
+//! precision of [`crate::precision`]), resolve the *closing* steps of pairs just apart, and
+//! *gather* each particle's sum in a fixed order (see [`super`]).
 
 use super::half_kicks::HalfKicks;
-use super::scratch::{Scratch, APART, CLOSED, TOUCHING};
+use super::scratch::{Scratch, SlotBuffers, SlotValue, Vec3f, APART, CLOSED, TOUCHING};
 use super::{split_at_bounds, PairGamma, L};
 use crate::contact::lanes::V3;
+use crate::contact::tangential::HistoryChange;
 use crate::contact::{self, ContactOutput};
 use crate::material::ContactLaw;
 use crate::neighbor::NeighborList;
 use crate::particles::Vec3;
+use crate::precision::Precision;
 use rayon::prelude::*;
+use wide::f32x8 as Lanes32;
 use wide::f64x4 as Lanes;
+
+/// SIMD width of the mixed-precision kernel.
+const L32: usize = 8;
 
 /// Read-only inputs of the pair pass.
 pub(crate) struct PairInputs<'a> {
@@ -69,23 +76,61 @@ fn unlane(v: &V3<Lanes>) -> [Vec3; L] {
 }
 
 /// Mutable views of one chunk's part of the slot buffers.
-struct ChunkBuffers<'a> {
+struct ChunkBuffers<'a, S> {
     hist: &'a mut [Vec3],
     touching: &'a mut [u8],
     contact_slots: &'a mut [u32],
-    force: &'a mut [Vec3],
-    nxft: &'a mut [Vec3],
+    force: &'a mut [S],
+    nxft: &'a mut [S],
 }
 
 /// One chunk's slot buffers for a worker of the parallel pass: (chunk, history, n × F_t, touching,
 /// force).
-type ChunkTask<'a> = (
+type ChunkTask<'a, S> = (
     usize,
     &'a mut [Vec3],
-    &'a mut [Vec3],
+    &'a mut [S],
     &'a mut [u8],
-    &'a mut [Vec3],
+    &'a mut [S],
 );
+
+/// A kernel of one precision: evaluates the `n` contacts packed at the front of
+/// `b.contact_slots`, writing the force on i, n × F_t and the history per slot.
+trait Kernel: SlotValue {
+    fn kernel<const FRICTION: bool>(
+        inp: &PairInputs<'_>,
+        kicks: &HalfKicks,
+        slot_base: usize,
+        n: usize,
+        b: &mut ChunkBuffers<'_, Self>,
+    );
+}
+
+impl Kernel for Vec3 {
+    #[inline(always)]
+    fn kernel<const FRICTION: bool>(
+        inp: &PairInputs<'_>,
+        kicks: &HalfKicks,
+        slot_base: usize,
+        n: usize,
+        b: &mut ChunkBuffers<'_, Self>,
+    ) {
+        kernel::<FRICTION>(inp, kicks, slot_base, n, b)
+    }
+}
+
+impl Kernel for Vec3f {
+    #[inline(always)]
+    fn kernel<const FRICTION: bool>(
+        inp: &PairInputs<'_>,
+        kicks: &HalfKicks,
+        slot_base: usize,
+        n: usize,
+        b: &mut ChunkBuffers<'_, Self>,
+    ) {
+        kernel_mixed::<FRICTION>(inp, kicks, slot_base, n, b)
+    }
+}
 
 /// The first `len` entries of a contact-slot buffer, grown when a chunk needs more.
 fn chunk_slots(buf: &mut Vec<u32>, len: usize) -> &mut [u32] {
@@ -96,12 +141,12 @@ fn chunk_slots(buf: &mut Vec<u32>, len: usize) -> &mut [u32] {
 }
 
 /// Detects and evaluates the contacts of rows `rows`, whose slots start at `slot_base`.
-fn chunk_pass<const FRICTION: bool>(
+fn chunk_pass<const FRICTION: bool, S: Kernel>(
     inp: &PairInputs<'_>,
     kicks: &HalfKicks,
     rows: std::ops::Range<usize>,
     slot_base: usize,
-    mut b: ChunkBuffers<'_>,
+    mut b: ChunkBuffers<'_, S>,
 ) {
     let list = inp.list;
     let (pos, rad) = (inp.pos, inp.radius);
@@ -139,9 +184,9 @@ fn chunk_pass<const FRICTION: bool>(
         if !touching & (was != APART) {
             // The pair separated (or the list was rebuilt, or its closing step is over): its force
             // and history end.
-            b.force[local] = Vec3::zeros();
+            b.force[local] = S::zero();
             if FRICTION {
-                b.nxft[local] = Vec3::zeros();
+                b.nxft[local] = S::zero();
                 b.hist[local] = Vec3::zeros();
             }
             if (was == TOUCHING) & inp.resolve {
@@ -152,11 +197,11 @@ fn chunk_pass<const FRICTION: bool>(
             }
         }
     }
-    kernel::<FRICTION>(inp, kicks, slot_base, n, &mut b);
+    S::kernel::<FRICTION>(inp, kicks, slot_base, n, &mut b);
     for c in 0..closing {
         let local = b.contact_slots[last - c] as usize;
         if let Some(f) = pair_closing(inp, kicks, slot_base + local) {
-            b.force[local] = f;
+            b.force[local] = S::narrow(f);
             b.touching[local] = CLOSED;
         }
     }
@@ -194,14 +239,14 @@ fn pair_closing(inp: &PairInputs<'_>, kicks: &HalfKicks, s: usize) -> Option<Vec
     Some(n * contact::normal::closing(inp.law, vn_hat, inp.gamma.get(s), w))
 }
 
-/// Evaluates the `n` contacts packed at the front of `b.contact_slots`, [`L`] at a time.
+/// Evaluates the `n` contacts packed at the front of `b.contact_slots`, [`L`] at a time, in f64.
 #[inline(never)]
 fn kernel<const FRICTION: bool>(
     inp: &PairInputs<'_>,
     kicks: &HalfKicks,
     slot_base: usize,
     n: usize,
-    b: &mut ChunkBuffers<'_>,
+    b: &mut ChunkBuffers<'_, Vec3>,
 ) {
     let list = inp.list;
     let law = inp.law;
@@ -251,6 +296,7 @@ fn kernel<const FRICTION: bool>(
             &mut h,
             inp.dt,
             inp.resolve,
+            None,
         );
         let f = unlane(&force);
         let t = unlane(&n_cross_ft);
@@ -266,14 +312,177 @@ fn kernel<const FRICTION: bool>(
     }
 }
 
+/// Two groups of four f64 lanes rounded into one group of eight f32 lanes.
+#[inline(always)]
+fn narrow2(a: Lanes, b: Lanes) -> Lanes32 {
+    let (a, b) = (a.to_array(), b.to_array());
+    Lanes32::new([
+        a[0] as f32,
+        a[1] as f32,
+        a[2] as f32,
+        a[3] as f32,
+        b[0] as f32,
+        b[1] as f32,
+        b[2] as f32,
+        b[3] as f32,
+    ])
+}
+
+/// [`narrow2`] per component.
+#[inline(always)]
+fn narrow2v(a: &V3<Lanes>, b: &V3<Lanes>) -> V3<Lanes32> {
+    V3::new(narrow2(a.x, b.x), narrow2(a.y, b.y), narrow2(a.z, b.z))
+}
+
+/// Lanes 4h..4h + 4 of an index group of eight.
+#[inline(always)]
+fn half(idx: &[usize; L32], h: usize) -> [usize; L] {
+    std::array::from_fn(|l| idx[L * h + l])
+}
+
+#[inline(always)]
+fn unlane32(v: &V3<Lanes32>) -> [Vec3f; L32] {
+    let (x, y, z) = (v.x.to_array(), v.y.to_array(), v.z.to_array());
+    std::array::from_fn(|l| Vec3f::new(x[l], y[l], z[l]))
+}
+
+/// The pair-relative quantities of four contacts, in f64: separation d, its length, the overlap
+/// δ, and the relative velocities of the drift and extrapolated (translation only).
+struct Relative {
+    d: V3<Lanes>,
+    dist: Lanes,
+    delta: Lanes,
+    vrel: V3<Lanes>,
+    vrel_hat: V3<Lanes>,
+}
+
+#[inline(always)]
+fn relative(inp: &PairInputs<'_>, kicks: &HalfKicks, ii: &[usize; L], jj: &[usize; L]) -> Relative {
+    let d = lane3(inp.pos, ii) - lane3(inp.pos, jj);
+    let dist = d.norm2().sqrt();
+    let delta = (lane1(inp.radius, ii) + lane1(inp.radius, jj)) - dist;
+    let (vi, vj) = (lane3(inp.vel, ii), lane3(inp.vel, jj));
+    let vrel = vi - vj;
+    let vrel_hat = (vi + lane3(&kicks.dv, ii)) - (vj + lane3(&kicks.dv, jj));
+    Relative {
+        d,
+        dist,
+        delta,
+        vrel,
+        vrel_hat,
+    }
+}
+
+/// Evaluates the `n` contacts packed at the front of `b.contact_slots`, [`L32`] at a time, in
+/// mixed precision ([`crate::precision`]): the separation, its length, the overlap and the
+/// translational relative velocities are formed in f64 (two groups of four lanes) and rounded;
+/// the law runs in f32 on eight lanes.
+#[inline(never)]
+fn kernel_mixed<const FRICTION: bool>(
+    inp: &PairInputs<'_>,
+    kicks: &HalfKicks,
+    slot_base: usize,
+    n: usize,
+    b: &mut ChunkBuffers<'_, Vec3f>,
+) {
+    let list = inp.list;
+    let law = inp.law;
+    let zero = Lanes32::splat(0.0);
+    let one = Lanes32::splat(1.0);
+    let mut k = 0;
+    while k < n {
+        let valid = (n - k).min(L32);
+        let hl: [usize; L32] =
+            std::array::from_fn(|l| b.contact_slots[k + l.min(valid - 1)] as usize);
+        let sl: [usize; L32] = std::array::from_fn(|l| hl[l] + slot_base);
+        let ii: [usize; L32] = std::array::from_fn(|l| list.row[sl[l]] as usize);
+        let jj: [usize; L32] = std::array::from_fn(|l| list.j[sl[l]] as usize);
+        let (i0, i1, j0, j1) = (half(&ii, 0), half(&ii, 1), half(&jj, 0), half(&jj, 1));
+        // The pair-relative quantities in f64, rounded once.
+        let (r0, r1) = (
+            relative(inp, kicks, &i0, &j0),
+            relative(inp, kicks, &i1, &j1),
+        );
+        let d = narrow2v(&r0.d, &r1.d);
+        let dist = narrow2(r0.dist, r1.dist);
+        let delta = narrow2(r0.delta, r1.delta);
+        let mut vrel = narrow2v(&r0.vrel, &r1.vrel);
+        let mut vrel_hat = narrow2v(&r0.vrel_hat, &r1.vrel_hat);
+        // The law, in f32.
+        let nonzero = dist.simd_gt(zero);
+        let inv = nonzero.select(one / nonzero.select(dist, one), zero);
+        let n_hat = V3::select(nonzero, &d.scale(inv), &V3::new(zero, zero, one));
+        let mut h = V3::zero();
+        if FRICTION {
+            let ri = narrow2(lane1(inp.radius, &i0), lane1(inp.radius, &i1));
+            let rj = narrow2(lane1(inp.radius, &j0), lane1(inp.radius, &j1));
+            let om = |idx: &[usize; L]| lane3(inp.omega, idx);
+            let om_hat = |idx: &[usize; L]| lane3(inp.omega, idx) + lane3(&kicks.dw, idx);
+            let (oi, oj) = (narrow2v(&om(&i0), &om(&i1)), narrow2v(&om(&j0), &om(&j1)));
+            let w = oi.scale(ri) + oj.scale(rj);
+            vrel = vrel - w.cross(&n_hat);
+            let oi_hat = narrow2v(&om_hat(&i0), &om_hat(&i1));
+            let oj_hat = narrow2v(&om_hat(&j0), &om_hat(&j1));
+            let w_hat = oi_hat.scale(ri) + oj_hat.scale(rj);
+            vrel_hat = vrel_hat - w_hat.cross(&n_hat);
+            h = narrow2v(&lane3(b.hist, &half(&hl, 0)), &lane3(b.hist, &half(&hl, 1)));
+        }
+        let gamma = match inp.gamma {
+            PairGamma::Uniform(g) => Lanes32::splat(*g as f32),
+            PairGamma::PerSlot(g) => narrow2(lane1(g, &half(&sl, 0)), lane1(g, &half(&sl, 1))),
+        };
+        let mut change = HistoryChange {
+            delta: V3::zero(),
+            reset: zero,
+        };
+        let ContactOutput {
+            force, n_cross_ft, ..
+        } = contact::evaluate::<Lanes32, FRICTION>(
+            law,
+            &n_hat,
+            delta,
+            &vrel,
+            &vrel_hat,
+            gamma,
+            &mut h,
+            inp.dt,
+            inp.resolve,
+            Some(&mut change),
+        );
+        let f = unlane32(&force);
+        let t = unlane32(&n_cross_ft);
+        for l in 0..valid {
+            b.force[hl[l]] = f[l];
+        }
+        if FRICTION {
+            // The history accumulates in f64: ξ + Δξ, with the step's change Δξ from the law
+            // (formed in f32, so rounded relative to itself, not to ξ); the law's own value where
+            // it reset ξ to the Coulomb limit.
+            let hv = unlane32(&h);
+            let dv = unlane32(&change.delta);
+            let reset = change.reset.to_bitmask();
+            for l in 0..valid {
+                b.nxft[hl[l]] = t[l];
+                let s = &mut b.hist[hl[l]];
+                *s = if (reset >> l) & 1 != 0 {
+                    hv[l].widen()
+                } else {
+                    *s + dv[l].widen()
+                };
+            }
+        }
+        k += L32;
+    }
+}
+
 /// Sums the pair forces of particles `range`: force = (Σ own slots in list order) +
 /// (Σ incoming slots in ascending partner order) + m g, and likewise for the torque. Both sums are
 /// flat loops over slots (no per-particle inner loop), accumulated in `force`/`torque` and in the
 /// caller's `incoming` buffers.
 #[allow(clippy::too_many_arguments)]
-fn gather<const FRICTION: bool>(
+fn gather<const FRICTION: bool, S: SlotValue>(
     list: &NeighborList,
-    scratch: &Scratch,
+    slots: &SlotBuffers<S>,
     range: std::ops::Range<usize>,
     force: &mut [Vec3],
     torque: &mut [Vec3],
@@ -283,7 +492,7 @@ fn gather<const FRICTION: bool>(
     gravity: Vec3,
 ) {
     let base = range.start;
-    let (cf, ct) = (&scratch.force, &scratch.nxft);
+    let (cf, ct) = (&slots.force, &slots.nxft);
     force.fill(Vec3::zeros());
     if FRICTION {
         torque.fill(Vec3::zeros());
@@ -292,9 +501,9 @@ fn gather<const FRICTION: bool>(
     let own = list.start[range.start] as usize..list.start[range.end] as usize;
     for (s, &i) in own.clone().zip(&list.row[own]) {
         let k = i as usize - base;
-        force[k] += cf[s];
+        force[k] += cf[s].widen();
         if FRICTION {
-            torque[k] += ct[s];
+            torque[k] += ct[s].widen();
         }
     }
     let inc = list.t_start[range.start] as usize..list.t_start[range.end] as usize;
@@ -303,9 +512,9 @@ fn gather<const FRICTION: bool>(
         debug_assert!((s as usize) < cf.len());
         // SAFETY: t_slot holds slot indices of this list, and the buffers have one entry per slot.
         unsafe {
-            incoming[k].0 -= cf.get_unchecked(s as usize);
+            incoming[k].0 -= cf.get_unchecked(s as usize).widen();
             if FRICTION {
-                incoming[k].1 += ct.get_unchecked(s as usize);
+                incoming[k].1 += ct.get_unchecked(s as usize).widen();
             }
         }
     }
@@ -331,6 +540,35 @@ pub(crate) fn pairs<const FRICTION: bool>(
     bounds: &[usize],
     parallel: bool,
 ) {
+    match scratch.precision() {
+        Precision::F64 => pairs_in::<FRICTION, Vec3>(inp, out, scratch, bounds, parallel),
+        Precision::Mixed => pairs_in::<FRICTION, Vec3f>(inp, out, scratch, bounds, parallel),
+    }
+}
+
+/// [`pairs`] with the kernel and slot buffers of one precision.
+fn pairs_in<const FRICTION: bool, S: Kernel>(
+    inp: &PairInputs<'_>,
+    out: PairOutputs<'_>,
+    scratch: &mut Scratch,
+    bounds: &[usize],
+    parallel: bool,
+) {
+    // The slot buffers are taken out of the scratch for the pass (and put back), so that they
+    // and the scratch's other buffers can be borrowed apart.
+    let mut slots = std::mem::take(S::buffers(scratch));
+    pass::<FRICTION, S>(inp, out, scratch, &mut slots, bounds, parallel);
+    *S::buffers(scratch) = slots;
+}
+
+fn pass<const FRICTION: bool, S: Kernel>(
+    inp: &PairInputs<'_>,
+    out: PairOutputs<'_>,
+    scratch: &mut Scratch,
+    slots: &mut SlotBuffers<S>,
+    bounds: &[usize],
+    parallel: bool,
+) {
     let list = inp.list;
     let slot_bounds: Vec<usize> = bounds.iter().map(|&b| list.start[b] as usize).collect();
     let nchunks = bounds.len() - 1;
@@ -348,8 +586,8 @@ pub(crate) fn pairs<const FRICTION: bool>(
     if !parallel {
         for c in 0..nchunks {
             let (sa, sb) = (slot_bounds[c], slot_bounds[c + 1]);
-            let (hist, nxft): (&mut [Vec3], &mut [Vec3]) = if FRICTION {
-                (&mut out.hist[sa..sb], &mut scratch.nxft[sa..sb])
+            let (hist, nxft): (&mut [Vec3], &mut [S]) = if FRICTION {
+                (&mut out.hist[sa..sb], &mut slots.nxft[sa..sb])
             } else {
                 (&mut [], &mut [])
             };
@@ -357,10 +595,10 @@ pub(crate) fn pairs<const FRICTION: bool>(
                 hist,
                 touching: &mut scratch.touching[sa..sb],
                 contact_slots: chunk_slots(&mut scratch.contact_slots, sb - sa),
-                force: &mut scratch.force[sa..sb],
+                force: &mut slots.force[sa..sb],
                 nxft,
             };
-            chunk_pass::<FRICTION>(inp, &scratch.kicks, bounds[c]..bounds[c + 1], sa, b);
+            chunk_pass::<FRICTION, S>(inp, &scratch.kicks, bounds[c]..bounds[c + 1], sa, b);
             let (pa, pb) = (bounds[c], bounds[c + 1]);
             let torque: &mut [Vec3] = if FRICTION {
                 &mut out.torque[pa..pb]
@@ -369,9 +607,9 @@ pub(crate) fn pairs<const FRICTION: bool>(
             };
             scratch.incoming.resize(pb - pa, Default::default());
             let mut incoming = std::mem::take(&mut scratch.incoming);
-            gather::<FRICTION>(
+            gather::<FRICTION, S>(
                 list,
-                scratch,
+                slots,
                 pa..pb,
                 &mut out.force[pa..pb],
                 torque,
@@ -387,9 +625,9 @@ pub(crate) fn pairs<const FRICTION: bool>(
     {
         let fb: &[usize] = if FRICTION { &slot_bounds } else { &[0, 0] };
         let mut hist = split_at_bounds(&mut out.hist[..], fb).into_iter();
-        let mut nxft = split_at_bounds(&mut scratch.nxft[..], fb).into_iter();
+        let mut nxft = split_at_bounds(&mut slots.nxft[..], fb).into_iter();
         let tc = split_at_bounds(&mut scratch.touching[..], &slot_bounds);
-        let cf = split_at_bounds(&mut scratch.force[..], &slot_bounds);
+        let cf = split_at_bounds(&mut slots.force[..], &slot_bounds);
         let tasks: Vec<_> = tc
             .into_iter()
             .zip(cf)
@@ -404,7 +642,7 @@ pub(crate) fn pairs<const FRICTION: bool>(
             })
             .collect();
         let kicks = &scratch.kicks;
-        let run = |buf: &mut Vec<u32>, (c, hist, nxft, touching, force): ChunkTask<'_>| {
+        let run = |buf: &mut Vec<u32>, (c, hist, nxft, touching, force): ChunkTask<'_, S>| {
             let b = ChunkBuffers {
                 contact_slots: chunk_slots(buf, touching.len()),
                 hist,
@@ -412,11 +650,11 @@ pub(crate) fn pairs<const FRICTION: bool>(
                 force,
                 nxft,
             };
-            chunk_pass::<FRICTION>(inp, kicks, bounds[c]..bounds[c + 1], slot_bounds[c], b)
+            chunk_pass::<FRICTION, S>(inp, kicks, bounds[c]..bounds[c + 1], slot_bounds[c], b)
         };
         tasks.into_par_iter().for_each_init(Vec::new, run);
     }
-    let scratch = &*scratch;
+    let slots = &*slots;
     let forces = split_at_bounds(&mut out.force[..], bounds);
     let mut torques =
         split_at_bounds(&mut out.torque[..], if FRICTION { bounds } else { &[0, 0] }).into_iter();
@@ -437,9 +675,9 @@ pub(crate) fn pairs<const FRICTION: bool>(
         .collect();
     tasks.into_par_iter().for_each(|(c, f, t)| {
         let mut incoming = vec![Default::default(); f.len()];
-        gather::<FRICTION>(
+        gather::<FRICTION, S>(
             list,
-            scratch,
+            slots,
             bounds[c]..bounds[c + 1],
             f,
             t,

@@ -257,6 +257,7 @@ fn wall_entry<const FRICTION: bool>(
         &mut h,
         dt,
         inp.resolve,
+        None,
     );
     let mut t = Vec3::zeros();
     if FRICTION {

@@ -20,6 +20,9 @@ pub struct SceneConfig {
     pub sort_interval: u64,
     /// Walls, in the order their forces are added.
     pub walls: Vec<Wall>,
+    /// Arithmetic of the pair kernel: f64, or mixed precision (the law in f32 on pair-relative
+    /// quantities; see [`crate::precision`]).
+    pub precision: crate::Precision,
 }
 
 impl SceneConfig {
@@ -33,6 +36,7 @@ impl SceneConfig {
             skin_fraction: 0.1,
             sort_interval: 1000,
             walls: Vec::new(),
+            precision: crate::Precision::F64,
         }
     }
 

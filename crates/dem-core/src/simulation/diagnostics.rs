@@ -206,7 +206,6 @@ impl Simulation {
             let fn_mag = f.dot(n);
             (fn_mag, (f - n * fn_mag).norm())
         };
-        let slot_force = self.scratch.slot_force();
         for (i, slots) in self.lists.pairs.rows() {
             for s in slots {
                 let j = self.lists.pairs.j[s] as usize;
@@ -217,7 +216,7 @@ impl Simulation {
                     continue;
                 }
                 let n = if dist > 0.0 { d / dist } else { Vec3::z() };
-                let (fn_mag, ft_mag) = split(&slot_force[s], &n);
+                let (fn_mag, ft_mag) = split(&self.scratch.slot_force(s), &n);
                 out.push(ContactRecord {
                     i: p.id[i],
                     j: p.id[j] as i64,

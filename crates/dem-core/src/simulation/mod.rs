@@ -110,6 +110,8 @@ impl Simulation {
             None
         };
         let law = ContactLaw::from_material(&cfg.material);
+        let mut scratch = Scratch::default();
+        scratch.set_precision(cfg.precision);
         Ok(Simulation {
             friction: cfg.material.has_friction(),
             lists: ContactLists::new(cfg.walls.len()),
@@ -124,7 +126,7 @@ impl Simulation {
             min_mass: f64::INFINITY,
             threads,
             pool,
-            scratch: Scratch::default(),
+            scratch,
             watch: PlaneWatch::default(),
             stats: BroadPhaseStats::default(),
             guards: Safeguards::default(),
@@ -142,6 +144,11 @@ impl Simulation {
         guards.validate()?;
         self.guards = guards;
         Ok(())
+    }
+
+    /// The pair kernel's arithmetic ([`SceneConfig::precision`]).
+    pub fn precision(&self) -> crate::Precision {
+        self.cfg.precision
     }
 
     /// The scene.

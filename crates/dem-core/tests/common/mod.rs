@@ -3,7 +3,7 @@
 
 pub mod contact_model;
 
-use dem_core::{Material, ParticleInit, SceneConfig, Simulation, Vec3, Wall};
+use dem_core::{Material, ParticleInit, Precision, SceneConfig, Simulation, Vec3, Wall};
 
 /// The paper's sphere radius, m.
 pub const R: f64 = 1.0 / 64.0;
@@ -18,11 +18,29 @@ pub fn material(e: f64, mu: f64, clip: bool) -> Material {
     }
 }
 
-/// A scene without gravity or walls.
+/// The pair kernel's arithmetic of the suites that run in either (`stability`): f64, or the
+/// mixed precision when the environment sets `DEM_CORE_TEST_PRECISION=mixed` (`scripts/test.sh`
+/// runs them both ways).
+pub fn test_precision() -> Precision {
+    match std::env::var("DEM_CORE_TEST_PRECISION") {
+        Ok(p) => Precision::parse("DEM_CORE_TEST_PRECISION", &p).unwrap(),
+        Err(_) => Precision::F64,
+    }
+}
+
+/// `SceneConfig::new(mat, dt)` in [`test_precision`].
+pub fn scene(mat: Material, dt: f64) -> SceneConfig {
+    SceneConfig {
+        precision: test_precision(),
+        ..SceneConfig::new(mat, dt)
+    }
+}
+
+/// A scene without gravity or walls, in [`test_precision`].
 pub fn free_scene(mat: Material, dt: f64) -> SceneConfig {
     SceneConfig {
         gravity: Vec3::zeros(),
-        ..SceneConfig::new(mat, dt)
+        ..scene(mat, dt)
     }
 }
 
@@ -56,20 +74,40 @@ pub struct Impact {
 
 /// Head-on impact at relative speed `v0` of two spheres (or one sphere and a plane at z = 0).
 pub fn head_on(mat: Material, dt: f64, v0: f64, wall: bool) -> Impact {
+    head_on_in(Precision::F64, mat, dt, v0, wall)
+}
+
+/// [`head_on`] with the pair kernel in `precision`.
+pub fn head_on_in(precision: Precision, mat: Material, dt: f64, v0: f64, wall: bool) -> Impact {
     // Start just before touching (each sphere 0.5 v₀Δt + 1 nm from the contact point).
     let gap = 0.5 * v0 * dt + 1e-9;
-    head_on_gap(mat, dt, v0, wall, if wall { gap } else { 2.0 * gap })
+    head_on_gap(
+        precision,
+        mat,
+        dt,
+        v0,
+        wall,
+        if wall { gap } else { 2.0 * gap },
+    )
 }
 
 /// [`head_on`] touching a fraction `phase` ∈ (0, 1) of a step before the end of the second step
 /// (the surfaces start (1 + phase) v₀Δt apart).
 pub fn head_on_at(mat: Material, dt: f64, v0: f64, wall: bool, phase: f64) -> Impact {
-    head_on_gap(mat, dt, v0, wall, (1.0 + phase) * v0 * dt)
+    head_on_gap(Precision::F64, mat, dt, v0, wall, (1.0 + phase) * v0 * dt)
 }
 
 /// Head-on impact from a surface separation `gap` (m).
-fn head_on_gap(mat: Material, dt: f64, v0: f64, wall: bool, gap: f64) -> Impact {
+fn head_on_gap(
+    precision: Precision,
+    mat: Material,
+    dt: f64,
+    v0: f64,
+    wall: bool,
+    gap: f64,
+) -> Impact {
     let mut cfg = free_scene(mat, dt);
+    cfg.precision = precision;
     let mut sim;
     let (a, b);
     if wall {

@@ -124,13 +124,20 @@ const REINSERT_STREAM: u64 = 0x005E_ED0F_2E1D_5E27;
 /// The engine's scene: a fill stage's stiffness and Δt with the outlet closed (`fill`), or the
 /// discharge's material and Δt with the outlet open (None).
 fn engine_config(scene: &Silo, fill: Option<FillStage>) -> SceneConfig {
-    let (material, dt, open) = match fill {
+    // The fill runs in f64 whatever run.precision says, so that scenes that differ only in it
+    // share one settled state.
+    let (material, dt, open, precision) = match fill {
         Some(st) => {
             let mut m = scene.fill_material();
             m.kn = st.kn;
-            (m, st.dt, false)
+            (m, st.dt, false, dem_core::Precision::F64)
         }
-        None => (scene.material.material(), scene.run.dt, true),
+        None => (
+            scene.material.material(),
+            scene.run.dt,
+            true,
+            scene.run.precision,
+        ),
     };
     SceneConfig {
         material,
@@ -140,6 +147,7 @@ fn engine_config(scene: &Silo, fill: Option<FillStage>) -> SceneConfig {
         skin_fraction: scene.run.skin_fraction,
         sort_interval: 1000,
         walls: scene.walls(open),
+        precision,
     }
 }
 
