@@ -9,7 +9,8 @@
 #                                              own fill task: runs/paper/fills/<key>/
 #   bash scripts/paper_study.sh dt SEED...     the time-step measurement: stiff_R06_tc20 and
 #                                              stiff_R06_dt1e-6, one fill per seed, into runs/dt_kn1e8/
-#   bash scripts/paper_study.sh dt-report DIR  the paired differences of the time-step runs into DIR
+#   bash scripts/paper_study.sh dt-report DIR  publishes the finished time-step runs into DIR/runs/
+#                                              and writes their paired differences into DIR
 #                                              (with the work tree's installed package)
 #   bash scripts/paper_study.sh paper          the paper's radii, R = 7, 9, 11, 13 r_p at t_c/20
 #                                              (scenes/paper_R*_tc20.toml, frozen on the first call
@@ -81,9 +82,27 @@ paper)
         --workers 1 --threads-per-worker 1
     ;;
 dt-report)
+    # Publishes every finished run's small outputs into DIR/runs/ (run.json, scene.toml, task.json,
+    # the profiles, flow, packing and crossings tables; paths made relative to the repository),
+    # then computes the paired differences from DIR itself, so that the published study does not
+    # depend on runs/. Seeds of DIR's earlier pairs.parquet whose run folders are not in DIR
+    # (seeds 1-4, whose folders were lost with an earlier runs/) are kept from that table.
     # The analysis runs from the work tree's installed package (pip install .), which may be newer
     # than the pinned build: the runs' own run.json name the commit that simulated them.
-    python3 -m siloflow.converge.paired runs/dt_kn1e8 --ref stiff_R06_dt1e-6 --test stiff_R06_tc20 --out "${2:?dt-report needs an output directory}"
+    out=${2:?dt-report needs an output directory}
+    for d in runs/dt_kn1e8/runs/scene=*/seed=*; do
+        [ -f "$d/run.json" ] || continue
+        python3 -c "import json, sys; sys.exit(0 if json.load(open(sys.argv[1])).get('complete') else 1)" "$d/run.json" || continue
+        dst="$out/${d#runs/dt_kn1e8/}"
+        mkdir -p "$dst"
+        for f in run.json scene.toml task.json profiles.parquet flow.parquet packing.parquet crossings.parquet; do
+            [ -f "$d/$f" ] && cp "$d/$f" "$dst/$f"
+        done
+        sed -i "s#$ROOT/##g" "$dst/run.json" "$dst/task.json"
+    done
+    earlier=()
+    [ -f "$out/pairs.parquet" ] && earlier=(--with-pairs "$out/pairs.parquet")
+    python3 -m siloflow.converge.paired "$out" --ref stiff_R06_dt1e-6 --test stiff_R06_tc20 --out "$out" "${earlier[@]}"
     ;;
 status)
     activate
@@ -107,7 +126,7 @@ for d in sorted(pathlib.Path("runs").glob("*/runs/scene=*/seed=*")) + sorted(pat
 PY
     ;;
 *)
-    sed -n '2,20p' "$0"
+    sed -n '2,21p' "$0"
     exit 2
     ;;
 esac
