@@ -9,18 +9,28 @@
 #                                              own fill task: runs/paper/fills/<key>/
 #   bash scripts/paper_study.sh dt SEED...     the time-step measurement: stiff_R06_tc20 and
 #                                              stiff_R06_dt1e-6, one fill per seed, into runs/dt_kn1e8/
-#   bash scripts/paper_study.sh dt-report DIR  publishes the finished time-step runs into DIR/runs/
-#                                              and writes their paired differences into DIR
-#                                              (with the work tree's installed package)
-#   bash scripts/paper_study.sh paper          the paper's radii, R = 7, 9, 11, 13 r_p at t_c/20
-#                                              (scenes/paper_R*_tc20.toml, frozen on the first call
-#                                              into runs/paper/scenes/ with the commit they came
-#                                              from), seed 1, one thread, each opened on the fill
-#                                              above: runs/paper/runs/scene=*/seed=1/
+#   bash scripts/paper_study.sh dt40 SEED...   the next finer step: stiff_R06_tc40 and
+#                                              stiff_R06_dt1e-6 (done already by `dt` for a seed:
+#                                              skipped), on the same fills
+#   bash scripts/paper_study.sh dt-report DIR [TEST]
+#                                              publishes the finished time-step runs into DIR/runs/
+#                                              and writes their paired differences, TEST
+#                                              (stiff_R06_tc20, the default, or stiff_R06_tc40)
+#                                              against stiff_R06_dt1e-6, into DIR (tc20) or
+#                                              DIR/tc40 (with the work tree's installed package)
+#   bash scripts/paper_study.sh paper STEP     the paper's radii, R = 7, 9, 11, 13 r_p, at the
+#                                              time step the measurement accepted: STEP = tc20,
+#                                              tc40 or 1e-6 (scenes/paper_R*_tc20.toml,
+#                                              paper_R*_tc40.toml or paper_R*.toml, frozen on the
+#                                              first call into runs/paper/scenes/ with the commit
+#                                              they came from), seed 1, one thread, each opened on
+#                                              the fill above: runs/paper/runs/scene=*/seed=1/
 #   bash scripts/paper_study.sh status         where each run stands
 #
-# Every command but pin and dt-report uses the newest runs/pinned-* (or PINNED=runs/pinned-<short>) and the
-# scenes of that commit. Rerun a command to continue it: fills and runs resume from their
+# Every command but pin and dt-report runs the newest runs/pinned-* build (or
+# PINNED=runs/pinned-<short>). fill and dt take their scenes from that commit; dt40 and paper
+# freeze the work tree's scenes on their first call (and note the commit they came from). Rerun a
+# command to continue it: fills and runs resume from their
 # checkpoints (written every 0.5 s of simulated time and every 10 min of wall time). Run a
 # command in the background with nohup; its console goes to runs/logs/.
 set -euo pipefail
@@ -71,14 +81,38 @@ dt)
     siloflow sweep "$SCENES/stiff_R06_tc20.toml" "$SCENES/stiff_R06_dt1e-6.toml" --out runs/dt_kn1e8 \
         --seed-list "$@" --workers 1 --threads-per-worker 1
     ;;
+dt40)
+    shift
+    [ $# -gt 0 ] || { echo "dt40 needs seeds" >&2; exit 2; }
+    activate
+    # The t_c/40 scene came after the pinned commit: it is frozen into runs/dt_kn1e8/scenes/ on
+    # the first call, with the commit it came from (the pinned binary runs it; each run's
+    # scene.toml keeps its copy).
+    mkdir -p runs/dt_kn1e8/scenes
+    tc40="$SCENES/stiff_R06_tc40.toml"
+    if [ ! -f "$tc40" ]; then
+        tc40=runs/dt_kn1e8/scenes/stiff_R06_tc40.toml
+        if [ ! -f "$tc40" ]; then
+            cp scenes/stiff_R06_tc40.toml "$tc40"
+            git log -1 --format=%H -- scenes/stiff_R06_tc40.toml > runs/dt_kn1e8/scenes/COMMIT
+        fi
+    fi
+    siloflow sweep "$tc40" "$SCENES/stiff_R06_dt1e-6.toml" --out runs/dt_kn1e8 \
+        --seed-list "$@" --workers 1 --threads-per-worker 1
+    ;;
 paper)
+    case "${2:-}" in
+    tc20 | tc40) suffix="_$2" ;;
+    1e-6) suffix="" ;;
+    *) echo "paper needs the time step: tc20, tc40 or 1e-6" >&2; exit 2 ;;
+    esac
     activate
     mkdir -p runs/paper/scenes
     if [ ! -e runs/paper/scenes/COMMIT ]; then
-        cp scenes/paper_R*_tc20.toml runs/paper/scenes/
-        git log -1 --format=%H -- scenes/paper_R09_tc20.toml > runs/paper/scenes/COMMIT
+        for r in 07 09 11 13; do cp "scenes/paper_R$r$suffix.toml" runs/paper/scenes/; done
+        git log -1 --format=%H -- "scenes/paper_R09$suffix.toml" > runs/paper/scenes/COMMIT
     fi
-    siloflow sweep runs/paper/scenes/paper_R*_tc20.toml --out runs/paper --seed-list 1 \
+    siloflow sweep runs/paper/scenes/paper_R*.toml --out runs/paper --seed-list 1 \
         --workers 1 --threads-per-worker 1
     ;;
 dt-report)
@@ -100,9 +134,16 @@ dt-report)
         done
         sed -i "s#$ROOT/##g" "$dst/run.json" "$dst/task.json"
     done
+    test=${3:-stiff_R06_tc20}
     earlier=()
-    [ -f "$out/pairs.parquet" ] && earlier=(--with-pairs "$out/pairs.parquet")
-    python3 -m siloflow.converge.paired "$out" --ref stiff_R06_dt1e-6 --test stiff_R06_tc20 --out "$out" "${earlier[@]}"
+    res="$out"
+    if [ "$test" = stiff_R06_tc20 ]; then
+        [ -f "$out/pairs.parquet" ] && earlier=(--with-pairs "$out/pairs.parquet")
+    else
+        res="$out/${test#stiff_R06_}"
+        mkdir -p "$res"
+    fi
+    python3 -m siloflow.converge.paired "$out" --ref stiff_R06_dt1e-6 --test "$test" --out "$res" "${earlier[@]}"
     ;;
 status)
     activate
@@ -126,7 +167,7 @@ for d in sorted(pathlib.Path("runs").glob("*/runs/scene=*/seed=*")) + sorted(pat
 PY
     ;;
 *)
-    sed -n '2,21p' "$0"
+    sed -n '2,35p' "$0"
     exit 2
     ;;
 esac

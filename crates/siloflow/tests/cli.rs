@@ -50,20 +50,27 @@ fn every_shipped_scene_checks() {
         let rest = &t[t.find("\n\"\"\"\n").unwrap() + 5..];
         rest.lines().map(String::from).collect()
     };
+    // Twins that differ in run.dt alone: t_c/20 = 3.85e-6 s and t_c/40 = 1.925e-6 s against the
+    // paper's 1e-6 s.
     let pairs = [
-        ("stiff_R06_dt1e-6", "stiff_R06_tc20"),
-        ("paper_R07", "paper_R07_tc20"),
-        ("paper_R09", "paper_R09_tc20"),
-        ("paper_R11", "paper_R11_tc20"),
-        ("paper_R13", "paper_R13_tc20"),
+        ("stiff_R06_dt1e-6", "stiff_R06_tc20", "3.85e-6"),
+        ("stiff_R06_dt1e-6", "stiff_R06_tc40", "1.925e-6"),
+        ("paper_R07", "paper_R07_tc20", "3.85e-6"),
+        ("paper_R09", "paper_R09_tc20", "3.85e-6"),
+        ("paper_R11", "paper_R11_tc20", "3.85e-6"),
+        ("paper_R13", "paper_R13_tc20", "3.85e-6"),
+        ("paper_R07", "paper_R07_tc40", "1.925e-6"),
+        ("paper_R09", "paper_R09_tc40", "1.925e-6"),
+        ("paper_R11", "paper_R11_tc40", "1.925e-6"),
+        ("paper_R13", "paper_R13_tc40", "1.925e-6"),
     ];
-    for (a, b) in pairs {
+    for (a, b, dt) in pairs {
         let (fine, coarse) = (body(&format!("{a}.toml")), body(&format!("{b}.toml")));
         assert_eq!(fine.len(), coarse.len(), "{a} / {b}");
         let differ: Vec<_> = fine.iter().zip(&coarse).filter(|(a, b)| a != b).collect();
         assert_eq!(
             differ,
-            [(&"dt = 1e-6".to_string(), &"dt = 3.85e-6".to_string())],
+            [(&"dt = 1e-6".to_string(), &format!("dt = {dt}"))],
             "{a} / {b}"
         );
     }

@@ -42,157 +42,97 @@ pub trait Real:
     }
 }
 
-impl Real for f64 {
-    type Mask = bool;
-    #[inline(always)]
-    fn splat(x: f64) -> Self {
-        x
-    }
-    #[inline(always)]
-    fn epsilon() -> Self {
-        f64::EPSILON
-    }
-    #[inline(always)]
-    fn sqrt(self) -> Self {
-        f64::sqrt(self)
-    }
-    #[inline(always)]
-    fn gt(self, other: Self) -> bool {
-        self > other
-    }
-    #[inline(always)]
-    fn le(self, other: Self) -> bool {
-        self <= other
-    }
-    #[inline(always)]
-    fn select(m: bool, a: Self, b: Self) -> Self {
-        if m {
-            a
-        } else {
-            b
+/// `Real` for a scalar float type `$t` (its mask is a `bool`).
+macro_rules! real_scalar {
+    ($t:ty) => {
+        impl Real for $t {
+            type Mask = bool;
+            #[inline(always)]
+            fn splat(x: f64) -> Self {
+                x as $t
+            }
+            #[inline(always)]
+            fn epsilon() -> Self {
+                <$t>::EPSILON
+            }
+            #[inline(always)]
+            fn sqrt(self) -> Self {
+                <$t>::sqrt(self)
+            }
+            #[inline(always)]
+            fn gt(self, other: Self) -> bool {
+                self > other
+            }
+            #[inline(always)]
+            fn le(self, other: Self) -> bool {
+                self <= other
+            }
+            #[inline(always)]
+            fn select(m: bool, a: Self, b: Self) -> Self {
+                if m {
+                    a
+                } else {
+                    b
+                }
+            }
+            #[inline(always)]
+            fn any(m: bool) -> bool {
+                m
+            }
+            #[inline(always)]
+            fn and(a: bool, b: bool) -> bool {
+                a & b
+            }
         }
-    }
-    #[inline(always)]
-    fn any(m: bool) -> bool {
-        m
-    }
-    #[inline(always)]
-    fn and(a: bool, b: bool) -> bool {
-        a & b
-    }
+    };
 }
 
-impl Real for f64x4 {
-    type Mask = f64x4;
-    #[inline(always)]
-    fn splat(x: f64) -> Self {
-        f64x4::splat(x)
-    }
-    #[inline(always)]
-    fn epsilon() -> Self {
-        f64x4::splat(f64::EPSILON)
-    }
-    #[inline(always)]
-    fn sqrt(self) -> Self {
-        f64x4::sqrt(self)
-    }
-    #[inline(always)]
-    fn gt(self, other: Self) -> f64x4 {
-        self.simd_gt(other)
-    }
-    #[inline(always)]
-    fn le(self, other: Self) -> f64x4 {
-        self.simd_le(other)
-    }
-    #[inline(always)]
-    fn select(m: f64x4, a: Self, b: Self) -> Self {
-        m.select(a, b)
-    }
-    #[inline(always)]
-    fn any(m: f64x4) -> bool {
-        m.any()
-    }
-    #[inline(always)]
-    fn and(a: f64x4, b: f64x4) -> f64x4 {
-        a & b
-    }
-}
-
-impl Real for f32 {
-    type Mask = bool;
-    #[inline(always)]
-    fn splat(x: f64) -> Self {
-        x as f32
-    }
-    #[inline(always)]
-    fn epsilon() -> Self {
-        f32::EPSILON
-    }
-    #[inline(always)]
-    fn sqrt(self) -> Self {
-        f32::sqrt(self)
-    }
-    #[inline(always)]
-    fn gt(self, other: Self) -> bool {
-        self > other
-    }
-    #[inline(always)]
-    fn le(self, other: Self) -> bool {
-        self <= other
-    }
-    #[inline(always)]
-    fn select(m: bool, a: Self, b: Self) -> Self {
-        if m {
-            a
-        } else {
-            b
+/// `Real` for a `wide` SIMD type `$v` of lanes of `$t` (its mask is itself: all bits set per
+/// lane where true).
+macro_rules! real_simd {
+    ($v:ty, $t:ty) => {
+        impl Real for $v {
+            type Mask = $v;
+            #[inline(always)]
+            fn splat(x: f64) -> Self {
+                <$v>::splat(x as $t)
+            }
+            #[inline(always)]
+            fn epsilon() -> Self {
+                <$v>::splat(<$t>::EPSILON)
+            }
+            #[inline(always)]
+            fn sqrt(self) -> Self {
+                <$v>::sqrt(self)
+            }
+            #[inline(always)]
+            fn gt(self, other: Self) -> $v {
+                self.simd_gt(other)
+            }
+            #[inline(always)]
+            fn le(self, other: Self) -> $v {
+                self.simd_le(other)
+            }
+            #[inline(always)]
+            fn select(m: $v, a: Self, b: Self) -> Self {
+                m.select(a, b)
+            }
+            #[inline(always)]
+            fn any(m: $v) -> bool {
+                m.any()
+            }
+            #[inline(always)]
+            fn and(a: $v, b: $v) -> $v {
+                a & b
+            }
         }
-    }
-    #[inline(always)]
-    fn any(m: bool) -> bool {
-        m
-    }
-    #[inline(always)]
-    fn and(a: bool, b: bool) -> bool {
-        a & b
-    }
+    };
 }
 
-impl Real for f32x8 {
-    type Mask = f32x8;
-    #[inline(always)]
-    fn splat(x: f64) -> Self {
-        f32x8::splat(x as f32)
-    }
-    #[inline(always)]
-    fn epsilon() -> Self {
-        f32x8::splat(f32::EPSILON)
-    }
-    #[inline(always)]
-    fn sqrt(self) -> Self {
-        f32x8::sqrt(self)
-    }
-    #[inline(always)]
-    fn gt(self, other: Self) -> f32x8 {
-        self.simd_gt(other)
-    }
-    #[inline(always)]
-    fn le(self, other: Self) -> f32x8 {
-        self.simd_le(other)
-    }
-    #[inline(always)]
-    fn select(m: f32x8, a: Self, b: Self) -> Self {
-        m.select(a, b)
-    }
-    #[inline(always)]
-    fn any(m: f32x8) -> bool {
-        m.any()
-    }
-    #[inline(always)]
-    fn and(a: f32x8, b: f32x8) -> f32x8 {
-        a & b
-    }
-}
+real_scalar!(f64);
+real_scalar!(f32);
+real_simd!(f64x4, f64);
+real_simd!(f32x8, f32);
 
 /// A 3-vector over [`Real`] lanes (structure of arrays across lanes).
 #[derive(Clone, Copy, Debug, PartialEq)]
