@@ -89,3 +89,36 @@ def test_earlier_pairs_join_the_seeds_whose_runs_are_gone(micro_run):
     assert merged.filter(pl.col("seed") == 2)["ref_W"].to_list() == now.filter(pl.col("seed") == 2)["ref_W"].to_list()
     with pytest.raises(ValueError, match="other columns"):
         pr.merge_pairs(now, earlier.drop("ref_W"))
+
+
+def test_the_joint_test_maps_students_t_to_the_normal_deviate_of_the_same_tail():
+    # t = t(0.975, 3) at n = 4 has the one-sided tail 0.025, the normal deviate's 1.959964; with
+    # a second quantity at t = 0, chi2 = 1.959964^2 on 2 degrees of freedom, whose tail is
+    # exp(-chi2/2) exactly. A quantity with a NaN z is left out of the degrees of freedom.
+    diff = pl.DataFrame({"quantity": ["W", "v0", "nu_v"], "n": [4, 4, 4], "z": [-3.182446305284263, 0.0, math.nan]})
+    j = pr.joint_test(diff)
+    assert j["dof"] == 2 and set(j["z"]) == {"W", "v0"}
+    assert j["z"]["W"] == pytest.approx(-1.959963984540054, rel=1e-9)
+    assert j["chi2"] == pytest.approx(1.959963984540054**2, rel=1e-9)
+    assert j["p"] == pytest.approx(math.exp(-(1.959963984540054**2) / 2.0), rel=1e-9)
+    empty = pr.joint_test(diff.filter(pl.col("quantity") == "nu_v"))
+    assert empty["dof"] == 0 and math.isnan(empty["chi2"]) and math.isnan(empty["p"])
+
+
+def test_the_joint_test_rejects_true_agreement_at_its_nominal_rate():
+    # Five independent quantities, 4 seeds of normal differences with mean zero: t has exactly 3
+    # degrees of freedom, so the mapped chi2 is exactly chi2_5 and p < 0.05 happens in 5 % of the
+    # trials. Over 1000 trials that is 50 with a binomial SD of sqrt(1000 * 0.05 * 0.95) = 6.89;
+    # the band is 4 SD. Summing t^2 directly against chi2_5 (ignoring the n - 1 degrees of
+    # freedom) would reject about a third of them.
+    rng = np.random.default_rng(20261222)
+    n, trials, k = 4, 1000, len(pr.PAIRED_QUANTITIES)
+    d = rng.normal(size=(trials, n, k))
+    z = d.mean(axis=1) / (d.std(axis=1, ddof=1) / math.sqrt(n))
+    rejected = naive = 0
+    for row in z:
+        diff = pl.DataFrame({"quantity": list(pr.PAIRED_QUANTITIES), "n": [n] * k, "z": row})
+        rejected += pr.joint_test(diff)["p"] < 0.05
+        naive += float(np.sum(row**2)) > 11.070497693516351  # chi2_5's 95th percentile
+    assert abs(rejected - 50) <= 4 * 6.89, rejected
+    assert naive > 50 + 4 * 6.89, naive

@@ -17,6 +17,15 @@ the difference is d_i = q_test,i − q_ref,i, and:
   (Student's t, since SE is estimated from n − 1 degrees of freedom: 3.18 at n = 4);
 * the same relative to the reference's ensemble mean (``*_rel``).
 
+All the quantities at once (:func:`joint_test`): testing five quantities at 2 SE each, one
+false alarm among them is likely (≈ 1 in 3 for independent ones at n = 6), so the study also
+reports one test of "every difference is zero". Each quantity's t = d̄/SE (n − 1 degrees of
+freedom) is mapped to the normal deviate z of the same tail probability, z = Φ⁻¹(F_t(|t|)),
+so that z² is χ²(1) under that hypothesis whatever n; χ² = Σ z² over the k quantities, with
+p = P(χ²_k > χ²). It treats the quantities as independent. They are not (W, φ(0) and v(0) move
+together), and positive correlation makes large χ² more frequent than χ²_k says, so the p-value
+is too small: a test that rejects agreement too readily, never too rarely.
+
 A run's quantities (:func:`run_quantities`): W (the counted flow rate of run.json, blocking SE),
 v(0) (the measured estimator of docs/physics.md §8), and from the run's own profile fits
 (:func:`~siloflow.analysis.collapse_velocity`, :func:`~siloflow.analysis.collapse_packing`
@@ -35,6 +44,7 @@ from scipy import stats
 
 __all__ = [
     "PAIRED_QUANTITIES",
+    "joint_test",
     "merge_pairs",
     "pair_runs",
     "paired_costs",
@@ -148,6 +158,25 @@ def paired_differences(pairs: pl.DataFrame, quantities: Sequence[str] = PAIRED_Q
     return pl.DataFrame(out, schema_overrides={"significant": pl.Boolean})
 
 
+def joint_test(differences: pl.DataFrame) -> dict[str, Any]:
+    """One test that every difference of ``differences`` (a :func:`paired_differences` table) is
+    zero (module docstring): ``chi2`` = Σ z_q², ``dof`` = the number k of quantities with a
+    finite z, ``p`` = P(χ²_k > chi2), and ``z`` per quantity. With no finite z, chi2 and p are
+    NaN and dof is 0."""
+    z_of: dict[str, float] = {}
+    for row in differences.iter_rows(named=True):
+        n, z = row["n"], row["z"]
+        if z is None or not math.isfinite(z) or n < 2:
+            continue
+        # The normal deviate with the same one-sided tail as Student's t with n − 1 degrees of
+        # freedom (isf/sf keep the precision far into the tail).
+        z_of[row["quantity"]] = math.copysign(float(stats.norm.isf(stats.t.sf(abs(z), n - 1))), z)
+    k = len(z_of)
+    chi2 = float(sum(v * v for v in z_of.values())) if k else math.nan
+    p = float(stats.chi2.sf(chi2, k)) if k else math.nan
+    return {"chi2": chi2, "dof": k, "p": p, "z": z_of}
+
+
 def paired_costs(pairs: pl.DataFrame) -> pl.DataFrame:
     """The cost of each setting over the seeds of ``pairs``: one row each for ``ref`` and
     ``test`` with the mean wall time of the whole run and of the discharge alone (s), the mean
@@ -200,7 +229,7 @@ def sweep_runs(root: Any, scene: str) -> dict[int, Any]:
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m siloflow.converge.paired ROOT --ref SCENE --test SCENE --out DIR``: the paired
     study of two scenes of one sweep; writes pairs.parquet, differences.parquet, costs.parquet
-    and prints the differences. ``--with-pairs FILE`` adds the seeds of an earlier pairs.parquet
+    and joint.json (:func:`joint_test`) and prints the differences. ``--with-pairs FILE`` adds the seeds of an earlier pairs.parquet
     whose runs are not under ROOT (a seed found in both is taken from its runs). Exit 2 with a
     one-line reason when no seed has both runs."""
     import argparse
@@ -223,17 +252,23 @@ def main(argv: Sequence[str] | None = None) -> int:
         pairs = merge_pairs(pairs, pl.read_parquet(a.with_pairs))
     diff = paired_differences(pairs)
     costs = paired_costs(pairs)
+    joint = joint_test(diff)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
-    from siloflow.atomic import atomic_path
+    import json
+
+    from siloflow.atomic import atomic_path, write_text
 
     for name, df in (("pairs", pairs), ("differences", diff), ("costs", costs)):
         with atomic_path(out / f"{name}.parquet") as tmp:
             df.write_parquet(tmp)
+    doc = {"ref": a.ref, "test": a.test, "seeds": pairs["seed"].to_list(), **joint}
+    write_text(out / "joint.json", json.dumps(doc, indent=2) + "\n")
     with pl.Config(tbl_rows=-1, tbl_cols=-1, tbl_width_chars=200):
         print(f"{pairs.height} seed(s): {pairs['seed'].to_list()}")
         print(diff)
         print(costs)
+    print(f"all differences zero: chi2 = {joint['chi2']:.2f} on {joint['dof']} degrees of freedom, p = {joint['p']:.3g}")
     return 0
 
 
