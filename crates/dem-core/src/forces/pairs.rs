@@ -75,6 +75,54 @@ fn unlane(v: &V3<Lanes>) -> [Vec3; L] {
     std::array::from_fn(|l| Vec3::new(x[l], y[l], z[l]))
 }
 
+/// One group of `W` contacts of a chunk, lanes past `valid` repeating the last: the chunk-local
+/// slots `hl`, the list slots `sl`, and the pair's particles `ii` (the row) and `jj`.
+struct Group<const W: usize> {
+    hl: [usize; W],
+    sl: [usize; W],
+    ii: [usize; W],
+    jj: [usize; W],
+}
+
+/// The group of contacts `k .. k + valid` of `contact_slots` (`1 <= valid <= W`). The caller
+/// guarantees `k + valid <= contact_slots.len()`, that each of those entries is a chunk-local slot
+/// below the chunk's slot count, and that `slot_base` plus that count is within the list (as
+/// [`chunk_pass`] makes them). The loads are unchecked: with bounds checks the index set-up of
+/// a group took more instructions than its arithmetic.
+#[inline(always)]
+fn group<const W: usize>(
+    list: &NeighborList,
+    contact_slots: &[u32],
+    slot_base: usize,
+    k: usize,
+    valid: usize,
+) -> Group<W> {
+    debug_assert!((1..=W).contains(&valid) && k + valid <= contact_slots.len());
+    // SAFETY: k + l.min(valid − 1) < k + valid <= contact_slots.len() (caller).
+    let hl: [usize; W] =
+        std::array::from_fn(
+            |l| unsafe { *contact_slots.get_unchecked(k + l.min(valid - 1)) } as usize,
+        );
+    let sl: [usize; W] = std::array::from_fn(|l| hl[l] + slot_base);
+    debug_assert!(sl.iter().all(|&s| s < list.row.len() && s < list.j.len()));
+    // SAFETY: every sl[l] is a slot of this list (caller).
+    let ii: [usize; W] =
+        std::array::from_fn(|l| unsafe { *list.row.get_unchecked(sl[l]) } as usize);
+    let jj: [usize; W] = std::array::from_fn(|l| unsafe { *list.j.get_unchecked(sl[l]) } as usize);
+    Group { hl, sl, ii, jj }
+}
+
+/// `buf[hl[l]] = v[l]` for the group's first `valid` lanes. `hl` comes from [`group`], so every
+/// index is a slot of the chunk, and `buf` is one of the chunk's per-slot buffers.
+#[inline(always)]
+fn store<T: Copy, const W: usize>(buf: &mut [T], hl: &[usize; W], v: &[T; W], valid: usize) {
+    debug_assert!(hl[..valid].iter().all(|&h| h < buf.len()));
+    for l in 0..valid {
+        // SAFETY: as above.
+        unsafe { *buf.get_unchecked_mut(hl[l]) = v[l] };
+    }
+}
+
 /// Mutable views of one chunk's part of the slot buffers.
 struct ChunkBuffers<'a, S> {
     hist: &'a mut [Vec3],
@@ -152,6 +200,11 @@ fn chunk_pass<const FRICTION: bool, S: Kernel>(
     let (pos, rad) = (inp.pos, inp.radius);
     let slots = list.start[rows.start] as usize..list.start[rows.end] as usize;
     debug_assert_eq!(slots.start, slot_base);
+    // The kernels' unchecked loads rely on these (see `group`).
+    debug_assert!(slots.end <= list.row.len() && slots.end <= list.j.len());
+    debug_assert_eq!(b.touching.len(), slots.len());
+    debug_assert_eq!(b.force.len(), slots.len());
+    debug_assert!(!FRICTION || (b.hist.len() == slots.len() && b.nxft.len() == slots.len()));
     debug_assert!(list
         .j
         .iter()
@@ -255,11 +308,7 @@ fn kernel<const FRICTION: bool>(
     let mut k = 0;
     while k < n {
         let valid = (n - k).min(L);
-        let hl: [usize; L] =
-            std::array::from_fn(|l| b.contact_slots[k + l.min(valid - 1)] as usize);
-        let sl: [usize; L] = std::array::from_fn(|l| hl[l] + slot_base);
-        let ii: [usize; L] = std::array::from_fn(|l| list.row[sl[l]] as usize);
-        let jj: [usize; L] = std::array::from_fn(|l| list.j[sl[l]] as usize);
+        let Group { hl, sl, ii, jj } = group::<L>(list, b.contact_slots, slot_base, k, valid);
         let d = lane3(inp.pos, &ii) - lane3(inp.pos, &jj);
         let ri = lane1(inp.radius, &ii);
         let rj = lane1(inp.radius, &jj);
@@ -298,15 +347,10 @@ fn kernel<const FRICTION: bool>(
             inp.resolve,
             None,
         );
-        let f = unlane(&force);
-        let t = unlane(&n_cross_ft);
-        let hv = unlane(&h);
-        for l in 0..valid {
-            b.force[hl[l]] = f[l];
-            if FRICTION {
-                b.nxft[hl[l]] = t[l];
-                b.hist[hl[l]] = hv[l];
-            }
+        store(b.force, &hl, &unlane(&force), valid);
+        if FRICTION {
+            store(b.nxft, &hl, &unlane(&n_cross_ft), valid);
+            store(b.hist, &hl, &unlane(&h), valid);
         }
         k += L;
     }
@@ -392,11 +436,7 @@ fn kernel_mixed<const FRICTION: bool>(
     let mut k = 0;
     while k < n {
         let valid = (n - k).min(L32);
-        let hl: [usize; L32] =
-            std::array::from_fn(|l| b.contact_slots[k + l.min(valid - 1)] as usize);
-        let sl: [usize; L32] = std::array::from_fn(|l| hl[l] + slot_base);
-        let ii: [usize; L32] = std::array::from_fn(|l| list.row[sl[l]] as usize);
-        let jj: [usize; L32] = std::array::from_fn(|l| list.j[sl[l]] as usize);
+        let Group { hl, sl, ii, jj } = group::<L32>(list, b.contact_slots, slot_base, k, valid);
         let (i0, i1, j0, j1) = (half(&ii, 0), half(&ii, 1), half(&jj, 0), half(&jj, 1));
         // The pair-relative quantities in f64, rounded once.
         let (r0, r1) = (
@@ -449,21 +489,19 @@ fn kernel_mixed<const FRICTION: bool>(
             inp.resolve,
             Some(&mut change),
         );
-        let f = unlane32(&force);
-        let t = unlane32(&n_cross_ft);
-        for l in 0..valid {
-            b.force[hl[l]] = f[l];
-        }
+        store(b.force, &hl, &unlane32(&force), valid);
         if FRICTION {
+            store(b.nxft, &hl, &unlane32(&n_cross_ft), valid);
             // The history accumulates in f64: ξ + Δξ, with the step's change Δξ from the law
             // (formed in f32, so rounded relative to itself, not to ξ); the law's own value where
             // it reset ξ to the Coulomb limit.
             let hv = unlane32(&h);
             let dv = unlane32(&change.delta);
             let reset = change.reset.to_bitmask();
+            debug_assert!(hl[..valid].iter().all(|&h| h < b.hist.len()));
             for l in 0..valid {
-                b.nxft[hl[l]] = t[l];
-                let s = &mut b.hist[hl[l]];
+                // SAFETY: hl comes from `group`, so each index is a slot of the chunk.
+                let s = unsafe { b.hist.get_unchecked_mut(hl[l]) };
                 *s = if (reset >> l) & 1 != 0 {
                     hv[l].widen()
                 } else {
@@ -493,35 +531,47 @@ fn gather<const FRICTION: bool, S: SlotValue>(
 ) {
     let base = range.start;
     let (cf, ct) = (&slots.force, &slots.nxft);
+    let len = range.len();
+    assert!(force.len() == len && incoming.len() == len && (!FRICTION || torque.len() == len));
     force.fill(Vec3::zeros());
     if FRICTION {
         torque.fill(Vec3::zeros());
     }
     incoming.fill((Vec3::zeros(), Vec3::zeros()));
+    // The loads below are unchecked: the list is built row by row, so the rows of the chunk's own
+    // slots and the columns of its incoming slots are the chunk's particles (base <= i < base +
+    // len), and every slot index is below the buffers' one entry per slot.
     let own = list.start[range.start] as usize..list.start[range.end] as usize;
+    debug_assert!(own.end <= cf.len() && (!FRICTION || own.end <= ct.len()));
     for (s, &i) in own.clone().zip(&list.row[own]) {
         let k = i as usize - base;
-        force[k] += cf[s].widen();
-        if FRICTION {
-            torque[k] += ct[s].widen();
+        debug_assert!(k < len);
+        // SAFETY: as above.
+        unsafe {
+            *force.get_unchecked_mut(k) += cf.get_unchecked(s).widen();
+            if FRICTION {
+                *torque.get_unchecked_mut(k) += ct.get_unchecked(s).widen();
+            }
         }
     }
     let inc = list.t_start[range.start] as usize..list.t_start[range.end] as usize;
     for (&s, &col) in list.t_slot[inc.clone()].iter().zip(&list.t_col[inc]) {
         let k = col as usize - base;
-        debug_assert!((s as usize) < cf.len());
-        // SAFETY: t_slot holds slot indices of this list, and the buffers have one entry per slot.
+        debug_assert!(k < len && (s as usize) < cf.len() && (!FRICTION || (s as usize) < ct.len()));
+        // SAFETY: as above.
         unsafe {
-            incoming[k].0 -= cf.get_unchecked(s as usize).widen();
+            let acc = incoming.get_unchecked_mut(k);
+            acc.0 -= cf.get_unchecked(s as usize).widen();
             if FRICTION {
-                incoming[k].1 += ct.get_unchecked(s as usize).widen();
+                acc.1 += ct.get_unchecked(s as usize).widen();
             }
         }
     }
-    for (k, inc) in incoming.iter().enumerate() {
-        force[k] = (force[k] + inc.0) + gravity * mass[base + k];
+    let (mass, radius) = (&mass[range.clone()], &radius[range]);
+    for (k, (inc, m)) in incoming.iter().zip(mass).enumerate() {
+        force[k] = (force[k] + inc.0) + gravity * *m;
         if FRICTION {
-            torque[k] = (torque[k] + inc.1) * (-radius[base + k]);
+            torque[k] = (torque[k] + inc.1) * (-radius[k]);
         }
     }
 }
