@@ -91,6 +91,36 @@ def test_earlier_pairs_join_the_seeds_whose_runs_are_gone(micro_run):
         pr.merge_pairs(now, earlier.drop("ref_W"))
 
 
+def test_an_earlier_tables_references_stand_in_for_runs_that_are_gone(micro_run):
+    """``pair_runs(..., known_ref)``: a seed with a test run but no reference run takes the
+    earlier table's ref_* values; a seed with both must agree with its run (counted quantities
+    exactly, fitted ones within FIT_RTOL, timings not at all), and a table that does not is
+    refused, naming the quantity and the seed."""
+    run = micro_run
+    table = pr.pair_runs({2: run}, {2: run})
+    earlier = pl.concat([table, table.with_columns(pl.lit(5, dtype=pl.Int64).alias("seed"), pl.col("ref_W") * 2)])
+    pairs = pr.pair_runs({2: run}, {2: run, 5: run, 7: run}, earlier)
+    assert pairs["seed"].to_list() == [2, 5]  # seed 7 has neither a reference run nor a row
+    five = pairs.filter(pl.col("seed") == 5).row(0, named=True)
+    assert five["ref_W"] == 2 * table["ref_W"][0] and five["test_W"] == table["test_W"][0]
+    assert five["ref_v0_se"] == table["ref_v0_se"][0]
+    # Another timing of the same reference run is the same run.
+    retimed = earlier.with_columns(pl.col("ref_wall_time_s") + 100.0)
+    assert pr.pair_runs({2: run}, {2: run}, retimed)["ref_wall_time_s"][0] == table["ref_wall_time_s"][0]
+    # A fit's endpoint moved within the optimizer's tolerance is the same fit; beyond it, or any
+    # change of a counted quantity, is another run or another analysis.
+    def at_seed_2(col, factor):
+        return earlier.with_columns(pl.when(pl.col("seed") == 2).then(pl.col(col) * factor).otherwise(pl.col(col)))
+
+    assert pr.pair_runs({2: run}, {2: run}, at_seed_2("ref_nu_phi_se", 1 + 0.5 * pr.FIT_RTOL)).height == 1
+    with pytest.raises(ValueError, match="ref_phi0 for seed 2"):
+        pr.pair_runs({2: run}, {2: run, 5: run}, at_seed_2("ref_phi0", 1 + 2 * pr.FIT_RTOL))
+    with pytest.raises(ValueError, match="ref_W for seed 2"):
+        pr.pair_runs({2: run}, {2: run}, at_seed_2("ref_W", 1 + 1e-15))
+    with pytest.raises(ValueError, match="lacks ref_W_se"):
+        pr.pair_runs({}, {5: run}, earlier.drop("ref_W_se"))
+
+
 def test_the_joint_test_maps_students_t_to_the_normal_deviate_of_the_same_tail():
     # t = t(0.975, 3) at n = 4 has the one-sided tail 0.025, the normal deviate's 1.959964; with
     # a second quantity at t = 0, chi2 = 1.959964^2 on 2 degrees of freedom, whose tail is

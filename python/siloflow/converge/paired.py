@@ -98,16 +98,71 @@ def run_quantities(run: Any, *, v_min_count: int = 10) -> dict[str, float]:
     return out
 
 
-def pair_runs(ref: Mapping[int, Any], test: Mapping[int, Any]) -> pl.DataFrame:
+def pair_runs(
+    ref: Mapping[int, Any], test: Mapping[int, Any], known_ref: pl.DataFrame | None = None
+) -> pl.DataFrame:
     """One row per seed present in both ``ref`` and ``test`` (seed → finished run): the seed and
-    every quantity of :func:`run_quantities` of each, as ``ref_<name>`` and ``test_<name>``."""
+    every quantity of :func:`run_quantities` of each, as ``ref_<name>`` and ``test_<name>``.
+
+    ``known_ref`` (an earlier pairs table with the same reference scene) stands in for reference
+    runs that are gone: a seed with a test run but no reference run takes its ``ref_<name>``
+    values from that table's row. Where a seed has both a reference run and a row, the two must
+    agree (the same fill, build and analysis): the counted quantities to the last bit, the fitted
+    ones within :data:`FIT_RTOL`, the timings not at all. A table that disagrees is refused,
+    since its other rows could not be trusted either."""
+    known: dict[int, dict[str, float]] = {}
+    if known_ref is not None:
+        names = [c for c in known_ref.columns if c.startswith("ref_")]
+        for row in known_ref.select(["seed", *names]).iter_rows(named=True):
+            known[int(row["seed"])] = {c[4:]: float(row[c]) for c in names}
     rows = []
-    for seed in sorted(set(ref) & set(test)):
-        a, b = run_quantities(ref[seed]), run_quantities(test[seed])
+    for seed in sorted(set(test) & (set(ref) | set(known))):
+        b = run_quantities(test[seed])
+        if seed in ref:
+            a = run_quantities(ref[seed])
+            if seed in known:
+                _check_known_reference(seed, a, known[seed])
+        else:
+            missing = sorted(set(b) - set(known[seed]))
+            if missing:
+                raise ValueError(f"the earlier pairs table lacks ref_{missing[0]} (seed {seed})")
+            a = {k: known[seed][k] for k in b}
         rows.append({"seed": int(seed), **{f"ref_{k}": v for k, v in a.items()}, **{f"test_{k}": v for k, v in b.items()}})
     if not rows:
         raise ValueError("paired study: no seed has both a reference and a test run")
     return pl.DataFrame(rows)
+
+
+#: A run's quantities that describe its cost rather than its physics: a reference run and an
+#: earlier table's row of it may differ in these (the same run timed again, or resumed).
+_COST_QUANTITIES = frozenset({"wall_time_s", "particle_steps_per_s", "discharge_wall_s"})
+
+#: Quantities from the profile fits (with their SEs). ``curve_fit`` fixes a parameter only to
+#: its stopping tolerance (xtol = ftol = √ε ≈ 1.5e-8 relative) and its SE through a
+#: finite-difference Jacobian (steps of √ε relative), so another numpy/scipy build reaches an
+#: endpoint a few 1e-8 away (up to 2e-7 seen on the SEs); the same quantity of another run
+#: differs by about its SE, ≥ 1e-3 relative. An earlier table's row must match its run within
+#: FIT_RTOL, between the two; every other quantity (counted, not fitted) to the last bit.
+_FITTED_QUANTITIES = frozenset({"nu_v", "nu_v_se", "phi0", "phi0_se", "nu_phi", "nu_phi_se"})
+FIT_RTOL = 1e-5
+
+
+def _check_known_reference(seed: int, run: Mapping[str, float], row: Mapping[str, float]) -> None:
+    """Refuses an earlier table whose reference row for ``seed`` is not this run's: counted
+    quantities equal to the last bit, fitted ones within :data:`FIT_RTOL` (NaN equals NaN; the
+    timings may differ)."""
+    for k, v in run.items():
+        if k in _COST_QUANTITIES or k not in row:
+            continue
+        w = row[k]
+        if math.isnan(v) and math.isnan(w):
+            continue
+        same = math.isclose(v, w, rel_tol=FIT_RTOL, abs_tol=0.0) if k in _FITTED_QUANTITIES else v == w
+        if not same:
+            raise ValueError(
+                f"the earlier pairs table's ref_{k} for seed {seed} is {w!r}, its reference run "
+                f"gives {v!r}: the table was made from other runs or another analysis"
+            )
 
 
 def paired_differences(pairs: pl.DataFrame, quantities: Sequence[str] = PAIRED_QUANTITIES) -> pl.DataFrame:
@@ -182,7 +237,7 @@ def paired_costs(pairs: pl.DataFrame) -> pl.DataFrame:
     ``test`` with the mean wall time of the whole run and of the discharge alone (s), the mean
     particle-steps and particle-steps per second, and the discharge's wall-time ratio to the
     reference's."""
-    rows = []
+    rows: list[dict[str, Any]] = []
     for side in ("ref", "test"):
         rows.append(
             {
@@ -194,8 +249,12 @@ def paired_costs(pairs: pl.DataFrame) -> pl.DataFrame:
                 "particle_steps_per_s": float(pairs[f"{side}_particle_steps_per_s"].mean()),  # type: ignore[arg-type]
             }
         )
-    df = pl.DataFrame(rows)
-    return df.with_columns((pl.col("discharge_wall_s") / df["discharge_wall_s"][0]).alias("discharge_wall_ratio"))
+    # The ratio in Python floats: polars may divide a column by a scalar as a product with its
+    # reciprocal, which makes x / x = 0.9999999999999999 for some x.
+    ref_wall = float(rows[0]["discharge_wall_s"])
+    for row in rows:
+        row["discharge_wall_ratio"] = float(row["discharge_wall_s"]) / ref_wall
+    return pl.DataFrame(rows)
 
 
 def merge_pairs(pairs: pl.DataFrame, earlier: pl.DataFrame) -> pl.DataFrame:
@@ -230,8 +289,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     """``python -m siloflow.converge.paired ROOT --ref SCENE --test SCENE --out DIR``: the paired
     study of two scenes of one sweep; writes pairs.parquet, differences.parquet, costs.parquet
     and joint.json (:func:`joint_test`) and prints the differences. ``--with-pairs FILE`` adds the seeds of an earlier pairs.parquet
-    whose runs are not under ROOT (a seed found in both is taken from its runs). Exit 2 with a
-    one-line reason when no seed has both runs."""
+    whose runs are not under ROOT (a seed found in both is taken from its runs). ``--ref-from
+    FILE`` takes the reference values of an earlier pairs.parquet for seeds with a test run but
+    no reference run (:func:`pair_runs`'s ``known_ref``). Exit 2 with a one-line reason when no
+    seed can be paired or the earlier table disagrees with a run."""
     import argparse
     import sys
     from pathlib import Path
@@ -242,9 +303,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--test", required=True, help="the cheaper scene (file stem)")
     p.add_argument("--out", required=True, help="output directory")
     p.add_argument("--with-pairs", help="an earlier pairs.parquet: its seeds without runs under ROOT are added")
+    p.add_argument(
+        "--ref-from",
+        help="an earlier pairs.parquet with the same reference scene: its ref_* values stand in for "
+        "the reference runs of seeds that have a test run under ROOT but no reference run",
+    )
     a = p.parse_args(argv)
     try:
-        pairs = pair_runs(sweep_runs(a.root, a.ref), sweep_runs(a.root, a.test))
+        known = pl.read_parquet(a.ref_from) if a.ref_from else None
+        pairs = pair_runs(sweep_runs(a.root, a.ref), sweep_runs(a.root, a.test), known)
     except ValueError as e:
         print(f"error: {e} (finished runs of {a.ref} and {a.test} under {a.root}/runs/)", file=sys.stderr)
         return 2
