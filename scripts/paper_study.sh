@@ -12,12 +12,18 @@
 #   bash scripts/paper_study.sh dt40 SEED...   the next finer step: stiff_R06_tc40 and
 #                                              stiff_R06_dt1e-6 (done already by `dt` for a seed:
 #                                              skipped), on the same fills
+#   bash scripts/paper_study.sh dt-step STEP SEED...
+#                                              one time step's scene alone (STEP = tc20, tc40 or
+#                                              1e-6), on the same fills: for seeds whose other
+#                                              runs are known only from an earlier pairs table
 #   bash scripts/paper_study.sh dt-report DIR [TEST]
 #                                              publishes the finished time-step runs into DIR/runs/
 #                                              and writes their paired differences, TEST
 #                                              (stiff_R06_tc20, the default, or stiff_R06_tc40)
 #                                              against stiff_R06_dt1e-6, into DIR (tc20) or
-#                                              DIR/tc40 (with the work tree's installed package)
+#                                              DIR/tc40 (with the work tree's installed package;
+#                                              for tc40, seeds without a reference run take its
+#                                              values from DIR/pairs.parquet)
 #   bash scripts/paper_study.sh paper STEP     the paper's radii, R = 7, 9, 11, 13 r_p, at the
 #                                              time step the measurement accepted: STEP = tc20,
 #                                              tc40 or 1e-6 (scenes/paper_R*_tc20.toml,
@@ -28,11 +34,12 @@
 #   bash scripts/paper_study.sh status         where each run stands
 #
 # Every command but pin and dt-report runs the newest runs/pinned-* build (or
-# PINNED=runs/pinned-<short>). fill and dt take their scenes from that commit; dt40 and paper
-# freeze the work tree's scenes on their first call (and note the commit they came from). Rerun a
-# command to continue it: fills and runs resume from their
-# checkpoints (written every 0.5 s of simulated time and every 10 min of wall time). Run a
-# command in the background with nohup; its console goes to runs/logs/.
+# PINNED=runs/pinned-<short>). fill, dt, dt40 and dt-step take their scenes from that commit
+# where it has them; a scene that came after it (the t_c/40 one), and paper's scenes, are frozen
+# from the work tree on the first call (with the commit they came from). Rerun a command to
+# continue it: fills and runs resume from their checkpoints (written every 0.5 s of simulated
+# time and every 10 min of wall time). Run a command in the background with nohup; its console
+# goes to runs/logs/.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 ROOT=$(pwd)
@@ -47,6 +54,27 @@ activate() {
     local p; p=$(pinned)
     export PATH="$p/venv/bin:$p/bin:$PATH" VIRTUAL_ENV="$p/venv"
     SCENES="$p/src/scenes"
+}
+
+# The reduced silo at the paper's stiffness for one time step (tc20, tc40 or 1e-6): the pinned
+# commit's scene, or for a scene that came after it the work tree's copy, frozen into
+# runs/dt_kn1e8/scenes/ on the first call with the commit it came from (<name>.commit; the
+# pinned binary runs it, and each run's scene.toml keeps its copy).
+dt_scene() {
+    local name
+    case "$1" in
+    tc20 | tc40) name="stiff_R06_$1" ;;
+    1e-6) name=stiff_R06_dt1e-6 ;;
+    *) echo "unknown time step '$1': tc20, tc40 or 1e-6" >&2; exit 2 ;;
+    esac
+    if [ -f "$SCENES/$name.toml" ]; then echo "$SCENES/$name.toml"; return; fi
+    local f="runs/dt_kn1e8/scenes/$name.toml"
+    if [ ! -f "$f" ]; then
+        mkdir -p runs/dt_kn1e8/scenes
+        cp "scenes/$name.toml" "$f"
+        git log -1 --format=%H -- "scenes/$name.toml" > "runs/dt_kn1e8/scenes/$name.commit"
+    fi
+    echo "$f"
 }
 
 case "${1:-}" in
@@ -74,31 +102,23 @@ t0 = time.time()
 print(json.dumps(fill_task("runs/paper", t, 1)), "wall", time.time() - t0, flush=True)
 PY
     ;;
-dt)
+dt | dt40 | dt-step)
+    cmd=$1
     shift
-    [ $# -gt 0 ] || { echo "dt needs seeds" >&2; exit 2; }
+    case "$cmd" in
+    dt) steps=(tc20 1e-6) ;;
+    dt40) steps=(tc40 1e-6) ;;
+    dt-step)
+        [ $# -gt 0 ] || { echo "dt-step needs a time step (tc20, tc40 or 1e-6) and seeds" >&2; exit 2; }
+        steps=("$1")
+        shift
+        ;;
+    esac
+    [ $# -gt 0 ] || { echo "$cmd needs seeds" >&2; exit 2; }
     activate
-    siloflow sweep "$SCENES/stiff_R06_tc20.toml" "$SCENES/stiff_R06_dt1e-6.toml" --out runs/dt_kn1e8 \
-        --seed-list "$@" --workers 1 --threads-per-worker 1
-    ;;
-dt40)
-    shift
-    [ $# -gt 0 ] || { echo "dt40 needs seeds" >&2; exit 2; }
-    activate
-    # The t_c/40 scene came after the pinned commit: it is frozen into runs/dt_kn1e8/scenes/ on
-    # the first call, with the commit it came from (the pinned binary runs it; each run's
-    # scene.toml keeps its copy).
-    mkdir -p runs/dt_kn1e8/scenes
-    tc40="$SCENES/stiff_R06_tc40.toml"
-    if [ ! -f "$tc40" ]; then
-        tc40=runs/dt_kn1e8/scenes/stiff_R06_tc40.toml
-        if [ ! -f "$tc40" ]; then
-            cp scenes/stiff_R06_tc40.toml "$tc40"
-            git log -1 --format=%H -- scenes/stiff_R06_tc40.toml > runs/dt_kn1e8/scenes/COMMIT
-        fi
-    fi
-    siloflow sweep "$tc40" "$SCENES/stiff_R06_dt1e-6.toml" --out runs/dt_kn1e8 \
-        --seed-list "$@" --workers 1 --threads-per-worker 1
+    scenes=()
+    for s in "${steps[@]}"; do scenes+=("$(dt_scene "$s")"); done
+    siloflow sweep "${scenes[@]}" --out runs/dt_kn1e8 --seed-list "$@" --workers 1 --threads-per-worker 1
     ;;
 paper)
     case "${2:-}" in
@@ -142,6 +162,10 @@ dt-report)
     else
         res="$out/${test#stiff_R06_}"
         mkdir -p "$res"
+        # Seeds whose reference runs are gone (1-4) take their reference values from the t_c/20
+        # study's table, which paired the same fills with the same reference runs (checked
+        # against every reference run that is still there).
+        [ -f "$out/pairs.parquet" ] && earlier=(--ref-from "$out/pairs.parquet")
     fi
     python3 -m siloflow.converge.paired "$out" --ref stiff_R06_dt1e-6 --test "$test" --out "$res" "${earlier[@]}"
     ;;
@@ -167,7 +191,7 @@ for d in sorted(pathlib.Path("runs").glob("*/runs/scene=*/seed=*")) + sorted(pat
 PY
     ;;
 *)
-    sed -n '2,35p' "$0"
+    sed -n '2,40p' "$0"
     exit 2
     ;;
 esac
