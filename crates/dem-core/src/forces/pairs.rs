@@ -456,13 +456,15 @@ fn kernel_mixed<const FRICTION: bool>(
         if FRICTION {
             let ri = narrow2(lane1(inp.radius, &i0), lane1(inp.radius, &i1));
             let rj = narrow2(lane1(inp.radius, &j0), lane1(inp.radius, &j1));
-            let om = |idx: &[usize; L]| lane3(inp.omega, idx);
-            let om_hat = |idx: &[usize; L]| lane3(inp.omega, idx) + lane3(&kicks.dw, idx);
-            let (oi, oj) = (narrow2v(&om(&i0), &om(&i1)), narrow2v(&om(&j0), &om(&j1)));
+            // ω is loaded once per half; ω̂ = ω + Δω is formed from it in f64, then rounded.
+            let (wi0, wi1) = (lane3(inp.omega, &i0), lane3(inp.omega, &i1));
+            let (wj0, wj1) = (lane3(inp.omega, &j0), lane3(inp.omega, &j1));
+            let (oi, oj) = (narrow2v(&wi0, &wi1), narrow2v(&wj0, &wj1));
             let w = oi.scale(ri) + oj.scale(rj);
             vrel = vrel - w.cross(&n_hat);
-            let oi_hat = narrow2v(&om_hat(&i0), &om_hat(&i1));
-            let oj_hat = narrow2v(&om_hat(&j0), &om_hat(&j1));
+            let hat = |w: V3<Lanes>, idx: &[usize; L]| w + lane3(&kicks.dw, idx);
+            let oi_hat = narrow2v(&hat(wi0, &i0), &hat(wi1, &i1));
+            let oj_hat = narrow2v(&hat(wj0, &j0), &hat(wj1, &j1));
             let w_hat = oi_hat.scale(ri) + oj_hat.scale(rj);
             vrel_hat = vrel_hat - w_hat.cross(&n_hat);
             h = narrow2v(&lane3(b.hist, &half(&hl, 0)), &lane3(b.hist, &half(&hl, 1)));
