@@ -8,19 +8,20 @@
 //! γ_t/γ_n = 1/3, ρ = 7520 kg/m³), gravity −10 m/s² along z, the container cylinder of radius
 //! `--container` about the z axis and the bottom plate at z = 0 with a centred hole of radius
 //! `--hole` (0: closed), the Verlet skin `--skin-fraction` × the diameter (siloflow's default 0.2),
-//! orientations off.
+//! orientations off, the pair kernel's arithmetic `--precision` (`f64`, the default, or `mixed`:
+//! [`dem_core::Precision`]).
 //!
 //! It runs `--warmup` steps (lists, caches, thread pool), then times `sim.step(steps)` alone and
 //! prints particle-steps per second, N × steps / wall time, as a line
-//! `RESULT threads=T particles=N steps=S wall_s=… rate=… pair_contacts=… wall_contacts=… ke_trans=… ke_rot=… rebuilds=…`
+//! `RESULT threads=T precision=P particles=N steps=S wall_s=… rate=… pair_contacts=… wall_contacts=… ke_trans=… ke_rot=… rebuilds=…`
 //! for the script, after the state counts of the end of the run. With `--dump FILE` the final
 //! positions and velocities are written as CSV (`id,x,y,z,vx,vy,vz,wx,wy,wz`, ids as in the input).
 //!
 //! Usage: `cargo bench -p dem-core --bench lammps_state -- --positions FILE [--container 0.5]
 //!        [--hole 0] [--threads 1] [--steps 2000] [--warmup 200] [--dt 1e-6]
-//!        [--skin-fraction 0.2] [--dump FILE]`
+//!        [--skin-fraction 0.2] [--precision f64] [--dump FILE]`
 
-use dem_core::{Material, ParticleInit, SceneConfig, Simulation, Vec3, Wall};
+use dem_core::{Material, ParticleInit, Precision, SceneConfig, Simulation, Vec3, Wall};
 use std::io::{BufRead, Write};
 use std::time::Instant;
 
@@ -33,6 +34,7 @@ struct Args {
     warmup: u64,
     dt: f64,
     skin_fraction: f64,
+    precision: Precision,
     dump: Option<String>,
 }
 
@@ -46,6 +48,7 @@ fn parse_args() -> Args {
         warmup: 200,
         dt: 1e-6,
         skin_fraction: 0.2,
+        precision: Precision::F64,
         dump: None,
     };
     let mut args = std::env::args().skip(1);
@@ -60,13 +63,19 @@ fn parse_args() -> Args {
             "--warmup" => a.warmup = val().parse().unwrap(),
             "--dt" => a.dt = val().parse().unwrap(),
             "--skin-fraction" => a.skin_fraction = val().parse().unwrap(),
+            "--precision" => {
+                a.precision = Precision::parse("--precision", &val()).unwrap_or_else(|e| {
+                    eprintln!("{e}");
+                    std::process::exit(2)
+                })
+            }
             "--dump" => a.dump = Some(val()),
             "--bench" => {}
             other => panic!("unknown argument {other}"),
         }
     }
     if a.positions.is_empty() {
-        eprintln!("usage: lammps_state --positions FILE [--container R_c] [--hole R] [--threads T] [--steps S] [--warmup W] [--dt DT] [--skin-fraction F] [--dump FILE]");
+        eprintln!("usage: lammps_state --positions FILE [--container R_c] [--hole R] [--threads T] [--steps S] [--warmup W] [--dt DT] [--skin-fraction F] [--precision f64|mixed] [--dump FILE]");
         std::process::exit(2);
     }
     a
@@ -106,6 +115,7 @@ fn main() {
     let mut cfg = SceneConfig::new(Material::paper(), a.dt);
     cfg.skin_fraction = a.skin_fraction;
     cfg.walls = Wall::silo(a.container, a.hole);
+    cfg.precision = a.precision;
     let mut sim = Simulation::new(cfg, a.threads).unwrap();
     sim.add_particles(&init).unwrap();
 
@@ -127,8 +137,9 @@ fn main() {
         .count();
     let e = sim.energy();
     println!(
-        "RESULT threads={} particles={n} steps={} wall_s={wall:.6} rate={rate:.6e} pair_contacts={pair_contacts} wall_contacts={wall_contacts} ke_trans={:.6e} ke_rot={:.6e} rebuilds={}",
+        "RESULT threads={} precision={} particles={n} steps={} wall_s={wall:.6} rate={rate:.6e} pair_contacts={pair_contacts} wall_contacts={wall_contacts} ke_trans={:.6e} ke_rot={:.6e} rebuilds={}",
         a.threads,
+        a.precision.name(),
         a.steps,
         e.kinetic_translational,
         e.kinetic_rotational,

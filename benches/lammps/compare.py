@@ -8,9 +8,9 @@ Steps:
 2. for each case (closed: plate without hole; open: plate with the scene's hole, spheres that
    would touch the hole's rim removed), write the state for both codes: positions.csv for the
    siloflow bench (benches/lammps_state.rs) and data.lmp + in.lmp for LAMMPS;
-3. run both, interleaved (LAMMPS, siloflow, LAMMPS, siloflow, ...), at each core count, for
-   --reps repetitions; time the timed loop only (LAMMPS: the "Loop time" of the second `run`;
-   siloflow: `sim.step(steps)` after the warm-up);
+3. run both, interleaved (LAMMPS, then siloflow in each of --precisions, then LAMMPS again,
+   ...), at each core count, for --reps repetitions; time the timed loop only (LAMMPS: the
+   "Loop time" of the second `run`; siloflow: `sim.step(steps)` after the warm-up);
 4. print Markdown tables: particle-steps/s of every run, medians, the ratios siloflow/LAMMPS of
    each side-by-side pair and their median; and a check that both codes end in the same state
    (contact counts, overlaps, energies and the positions' difference, from both final states).
@@ -302,7 +302,11 @@ def parse_loop_time(text, where="the log"):
     return {"wall_s": wall, "rate": atoms * steps / wall, "procs": int(procs), "atoms": atoms, "steps": steps}
 
 
-def run_siloflow(args, case_dir, cores, bench, ph, hole, dump):
+def siloflow_dump_name(precision):
+    return "siloflow_final.csv" if precision == "f64" else f"siloflow_{precision}_final.csv"
+
+
+def run_siloflow(args, case_dir, cores, bench, ph, hole, dump, precision):
     cmd = [
         str(bench),
         "--positions", str(case_dir / "positions.csv"),
@@ -313,9 +317,10 @@ def run_siloflow(args, case_dir, cores, bench, ph, hole, dump):
         "--warmup", str(args.warmup),
         "--dt", repr(ph["dt"]),
         "--skin-fraction", repr(ph["skin"] / (2.0 * ph["radius"])),
+        "--precision", precision,
     ]
     if dump:
-        cmd += ["--dump", str(case_dir / "siloflow_final.csv")]
+        cmd += ["--dump", str(case_dir / siloflow_dump_name(precision))]
     out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
     line = [l for l in out.splitlines() if l.startswith("RESULT ")]
     if not line:
@@ -473,8 +478,16 @@ def main():
     p.add_argument("--work", default=str(ROOT / "target" / "lammps-bench"))
     p.add_argument("--env", default=str(ROOT / "target" / "lammps-env"))
     p.add_argument("--bench", default=str(ROOT / "target" / "lammps-bench" / "bin" / "lammps_state"))
+    p.add_argument("--precisions", default="f64,mixed",
+                   help="siloflow's pair-kernel arithmetic, each timed in every repetition (default f64,mixed)")
     p.add_argument("--json", default=None, help="also write all results to this JSON file")
     args = p.parse_args()
+    precisions = [x.strip() for x in args.precisions.split(",") if x.strip()]
+    for x in precisions:
+        if x not in ("f64", "mixed"):
+            sys.exit(f"--precisions: unknown precision {x!r}: f64 or mixed")
+    if not precisions:
+        sys.exit("--precisions: name at least one of f64, mixed")
 
     scene_path = Path(args.scene)
     scene_text = scene_path.read_text()
@@ -528,7 +541,7 @@ def main():
         what = "outlet closed" if case == "closed" else f"outlet open, R = {hole:g} m, {removed} spheres at the rim removed"
         print(f"case {case}: {len(state)} spheres, {what}; files in {cdir}", flush=True)
 
-    results = {case: {c: {"lammps": [], "siloflow": []} for c in cores} for case in cases}
+    results = {case: {c: {"lammps": [], **{x: [] for x in precisions}} for c in cores} for case in cases}
     for rep in range(args.reps):
         for case in cases:
             cdir, state, hole = prepared[case]
@@ -537,37 +550,47 @@ def main():
                 lm = run_lammps(args, cdir, c, lmp, libdir, mpiexec, f"log.{c}.{rep}.lammps")
                 if first:
                     shutil.copy(cdir / "final.dump", cdir / "lammps_final.dump")
-                sf = run_siloflow(args, cdir, c, bench, ph, hole, dump=first)
                 results[case][c]["lammps"].append(lm)
-                results[case][c]["siloflow"].append(sf)
+                said = []
+                for x in precisions:
+                    sf = run_siloflow(args, cdir, c, bench, ph, hole, dump=first, precision=x)
+                    results[case][c][x].append(sf)
+                    said.append(f"siloflow {x} {fmt(sf['rate'])} (ratio {sf['rate'] / lm['rate']:.2f})")
                 print(
-                    f"rep {rep + 1}/{args.reps} {case} {c} core(s): LAMMPS {fmt(lm['rate'])}, "
-                    f"siloflow {fmt(sf['rate'])} particle-steps/s (ratio {sf['rate'] / lm['rate']:.2f})",
+                    f"rep {rep + 1}/{args.reps} {case} {c} core(s), particle-steps/s: LAMMPS {fmt(lm['rate'])}, "
+                    + ", ".join(said),
                     flush=True,
                 )
 
     par = "MPI ranks" if args.lammps_parallel == "mpi" else "OpenMP threads (-sf omp)"
     print(f"\n## Particle-steps/s, {count} spheres, {args.steps} timed steps after {args.warmup}, {args.reps} interleaved runs\n")
-    print("| case | cores (LAMMPS / siloflow) | LAMMPS `gran/hooke/history` | siloflow | ratio of each pair | median ratio |")
-    print("|---|---|---|---|---|---|")
+    print("| case | cores (LAMMPS / siloflow) | siloflow precision | LAMMPS `gran/hooke/history` | siloflow | ratio of each pair | median ratio |")
+    print("|---|---|---|---|---|---|---|")
     summary = {}
     for case in cases:
         n = len(prepared[case][1])
         for c in cores:
             lm = [x["rate"] for x in results[case][c]["lammps"]]
-            sf = [x["rate"] for x in results[case][c]["siloflow"]]
-            ratios = [s / l for s, l in zip(sf, lm)]
-            med = statistics.median(ratios)
-            summary[f"{case}/{c}"] = {"median_ratio": med, "lammps_median": statistics.median(lm), "siloflow_median": statistics.median(sf)}
             who = "serial / 1 thread" if c == 1 else f"{c} {par} / {c} threads"
-            print(
-                f"| {case} ({n}) | {c}: {who} | {fmt(min(lm))} – {fmt(max(lm))} (median {fmt(statistics.median(lm))}) "
-                f"| {fmt(min(sf))} – {fmt(max(sf))} (median {fmt(statistics.median(sf))}) "
-                f"| {', '.join(f'{x:.2f}×' for x in ratios)} | **{med:.2f}×** |"
-            )
+            summary[f"{case}/{c}"] = {"lammps_median": statistics.median(lm)}
+            for x in precisions:
+                sf = [r["rate"] for r in results[case][c][x]]
+                ratios = [s / l for s, l in zip(sf, lm)]
+                med = statistics.median(ratios)
+                summary[f"{case}/{c}"][x] = {"median_ratio": med, "siloflow_median": statistics.median(sf)}
+                print(
+                    f"| {case} ({n}) | {c}: {who} | {x} | {fmt(min(lm))} – {fmt(max(lm))} (median {fmt(statistics.median(lm))}) "
+                    f"| {fmt(min(sf))} – {fmt(max(sf))} (median {fmt(statistics.median(sf))}) "
+                    f"| {', '.join(f'{r:.2f}×' for r in ratios)} | **{med:.2f}×** |"
+                )
+            if "f64" in precisions and "mixed" in precisions:
+                # mixed against f64, run by run (each pair ran back to back).
+                rr = [m["rate"] / f["rate"] for m, f in zip(results[case][c]["mixed"], results[case][c]["f64"])]
+                summary[f"{case}/{c}"]["mixed_over_f64_median"] = statistics.median(rr)
+                print(f"| {case} ({n}) | {c} | mixed / f64 | | | {', '.join(f'{r:.2f}×' for r in rr)} | **{statistics.median(rr):.2f}×** |")
 
     print("\n## Same state at the end? (both final states of the first run, measured alike)\n")
-    print("| case | code | pair contacts | wall contacts | mean overlap / r_p | max overlap / r_p | elastic energy, J | kinetic (trans.), J | kinetic (rot.), J | rms displacement, m | rms difference to the other code, m |")
+    print("| case | code | pair contacts | wall contacts | mean overlap / r_p | max overlap / r_p | elastic energy, J | kinetic (trans.), J | kinetic (rot.), J | rms displacement, m | rms difference, m (siloflow: to LAMMPS; LAMMPS: to siloflow " + precisions[0] + ") |")
     print("|---|---|---|---|---|---|---|---|---|---|---|")
     checks = {}
     for case in cases:
@@ -575,14 +598,16 @@ def main():
         start = start_state(state)
         m0 = measure(start, ph, hole)
         lmp_state = read_lammps_dump(cdir / "lammps_final.dump")
-        sf_state = read_siloflow_dump(cdir / "siloflow_final.csv")
-        diff = rms_difference(lmp_state, sf_state)
+        sf_states = {x: read_siloflow_dump(cdir / siloflow_dump_name(x)) for x in precisions}
         checks[case] = {"start": m0}
-        for name, st in (("start", start), ("LAMMPS", lmp_state), ("siloflow", sf_state)):
+        states = [("start", start), ("LAMMPS", lmp_state)] + [(f"siloflow {x}", st) for x, st in sf_states.items()]
+        for name, st in states:
             mm = m0 if name == "start" else measure(st, ph, hole)
             checks[case][name] = mm
             disp = "" if name == "start" else f"{rms_difference(st, start):.3e}"
-            other = "" if name == "start" else f"{diff:.3e}"
+            # LAMMPS against the first siloflow state; each siloflow state against LAMMPS.
+            first_sf = sf_states[precisions[0]]
+            other = "" if name == "start" else f"{rms_difference(lmp_state, first_sf if name == 'LAMMPS' else st):.3e}"
             print(
                 f"| {case} | {name} | {mm['pair_contacts']} | {mm['wall_contacts']} | {mm['mean_overlap_rp']:.3e} "
                 f"| {mm['max_overlap_rp']:.3e} | {mm['elastic_J']:.4e} | {mm['ke_trans_J']:.4e} | {mm['ke_rot_J']:.4e} | {disp} | {other} |"

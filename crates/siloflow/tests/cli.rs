@@ -29,7 +29,7 @@ fn check_prints_derived_quantities() {
     assert!(out.contains("77.0 steps per contact"), "{out}");
 }
 
-/// Every scene the repository ships is valid; the two scenes of the paper-stiffness time-step
+/// Every scene the repository ships (and the LAMMPS bench's) is valid; the two scenes of the paper-stiffness time-step
 /// measurement differ in `run.dt` alone (and in the description that says so), and so does each
 /// paper scene from its twin at t_c/20, the setting the paper's study runs at.
 #[test]
@@ -45,6 +45,13 @@ fn every_shipped_scene_checks() {
         }
     }
     assert!(n >= 10, "{n} scenes in {dir}");
+    // The benches' scenes too (the LAMMPS comparison fills its state from its own).
+    let bench = format!(
+        "{}/../../benches/lammps/scene.toml",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let (code, out, err) = siloflow(&["check", &bench]);
+    assert_eq!(code, 0, "{bench}: {out}{err}");
     let body = |name: &str| -> Vec<String> {
         let t = std::fs::read_to_string(scene(name)).unwrap();
         let rest = &t[t.find("\n\"\"\"\n").unwrap() + 5..];
