@@ -9,13 +9,20 @@
 # its 500 warm-up steps, on one thread); the difference of the two totals over 100 N is the
 # count per particle-step of the step loop alone (start-up, packing and warm-up cancel), in all and
 # per function (callgrind_annotate).
+#
+# The bench is built for x86-64-v3 (AVX2, FMA available but unused by the kernels) into
+# target/callgrind/, whatever the machine: valgrind cannot run AVX-512 code, which the work
+# tree's native build uses where the CPU has it, and one fixed target makes counts from
+# different machines comparable. The counts are of that build, not of the native one that the
+# timings run.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 n=${1:-20000}
 precisions=${2:-f64,mixed}
 command -v valgrind >/dev/null || { echo "valgrind is required (Debian: apt-get install valgrind)" >&2; exit 1; }
+export CARGO_TARGET_DIR=target/callgrind RUSTFLAGS="-C target-cpu=x86-64-v3"
 cargo build --release -p dem-core --bench settled_packing >&2
-bench=$(ls -t target/release/deps/settled_packing-* | grep -v '\.d$' | head -1)
+bench=$(ls -t target/callgrind/release/deps/settled_packing-* | grep -v '\.d$' | head -1)
 # The packing is made (and cached) by a plain run first, so that callgrind times only the steps.
 "$bench" "$n" --threads 1 --steps 1 >/dev/null
 tmp=$(mktemp -d)
