@@ -121,6 +121,30 @@ def test_an_earlier_tables_references_stand_in_for_runs_that_are_gone(micro_run)
         pr.pair_runs({}, {5: run}, earlier.drop("ref_W_se"))
 
 
+def test_two_settings_against_each_other_share_the_reference_that_is_checked(micro_run, tmp_path):
+    """``tests_against_each_other``: the finer setting's test values become the reference, the
+    coarser's the test; tables of other seeds or of another reference are refused."""
+    base = pr.pair_runs({1: micro_run, 2: micro_run}, {1: micro_run, 2: micro_run})
+    finer = base.with_columns(pl.col("test_W") + 1.0)
+    coarser = base.with_columns(pl.col("test_W") + 3.0)
+    both = pr.tests_against_each_other(finer, coarser)
+    assert both["seed"].to_list() == [1, 2]
+    assert both["ref_W"].to_list() == finer["test_W"].to_list()
+    assert both["test_W"].to_list() == coarser["test_W"].to_list()
+    row = pr.paired_differences(both, ["W"]).row(0, named=True)
+    # (W + 3) − (W + 1) in floats: 2 to within the rounding of W ≈ 50.
+    assert row["diff"] == pytest.approx(2.0, abs=1e-12) and row["diff_se"] == pytest.approx(0.0, abs=1e-12)
+    with pytest.raises(ValueError, match="other seeds"):
+        pr.tests_against_each_other(finer, coarser.filter(pl.col("seed") == 1))
+    with pytest.raises(ValueError, match="ref_v0 for seed 1"):
+        pr.tests_against_each_other(finer, coarser.with_columns(pl.col("ref_v0") + 1e-3))
+    # The command writes the tables.
+    finer.write_parquet(tmp_path / "a.parquet")
+    coarser.write_parquet(tmp_path / "b.parquet")
+    assert pr.main(["--between", str(tmp_path / "a.parquet"), str(tmp_path / "b.parquet"), "--out", str(tmp_path / "ab")]) == 0
+    assert pl.read_parquet(tmp_path / "ab" / "pairs.parquet").equals(both)
+
+
 def test_the_joint_test_maps_students_t_to_the_normal_deviate_of_the_same_tail():
     # t = t(0.975, 3) at n = 4 has the one-sided tail 0.025, the normal deviate's 1.959964; with
     # a second quantity at t = 0, chi2 = 1.959964^2 on 2 degrees of freedom, whose tail is

@@ -51,6 +51,7 @@ __all__ = [
     "paired_differences",
     "run_quantities",
     "sweep_runs",
+    "tests_against_each_other",
 ]
 
 #: The quantities of a paired study, in the order of its table.
@@ -285,6 +286,35 @@ def sweep_runs(root: Any, scene: str) -> dict[int, Any]:
     return out
 
 
+def tests_against_each_other(finer: pl.DataFrame, coarser: pl.DataFrame) -> pl.DataFrame:
+    """Two cheaper settings against each other, from their pairs tables against one reference:
+    a pairs table whose ``ref_*`` are ``finer``'s ``test_*`` and whose ``test_*`` are
+    ``coarser``'s, seed by seed. Both tables must hold the same seeds with the same reference
+    (the same runs, checked as :func:`pair_runs` checks an earlier table). Their differences
+    against the reference share that reference's noise; this one does not, so it says whether
+    the two settings differ from each other (a time-step error shrinks from the coarser step to
+    the finer one; a shift that comes from the reference runs' own scatter does not)."""
+    if sorted(finer["seed"].to_list()) != sorted(coarser["seed"].to_list()):
+        raise ValueError(
+            f"the two pairs tables hold other seeds: {sorted(finer['seed'].to_list())} and {sorted(coarser['seed'].to_list())}"
+        )
+    names = [c[4:] for c in finer.columns if c.startswith("ref_")]
+    f, c = finer.sort("seed"), coarser.sort("seed")
+    for row_f, row_c in zip(f.iter_rows(named=True), c.iter_rows(named=True)):
+        _check_known_reference(
+            int(row_f["seed"]),
+            {k: float(row_f["ref_" + k]) for k in names},
+            {k: float(row_c["ref_" + k]) for k in names if "ref_" + k in row_c},
+        )
+    return pl.DataFrame(
+        {
+            "seed": f["seed"],
+            **{f"ref_{k}": f[f"test_{k}"] for k in names},
+            **{f"test_{k}": c[f"test_{k}"] for k in names},
+        }
+    )
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m siloflow.converge.paired ROOT --ref SCENE --test SCENE --out DIR``: the paired
     study of two scenes of one sweep; writes pairs.parquet, differences.parquet, costs.parquet
@@ -292,16 +322,21 @@ def main(argv: Sequence[str] | None = None) -> int:
     whose runs are not under ROOT (a seed found in both is taken from its runs). ``--ref-from
     FILE`` takes the reference values of an earlier pairs.parquet for seeds with a test run but
     no reference run (:func:`pair_runs`'s ``known_ref``). Exit 2 with a one-line reason when no
-    seed can be paired or the earlier table disagrees with a run."""
+    seed can be paired or the earlier table disagrees with a run.
+
+    ``python -m siloflow.converge.paired --between FINER COARSER --out DIR``: two pairs.parquet
+    of one reference, their test settings against each other (:func:`tests_against_each_other`;
+    FINER's test is the new reference); writes pairs, differences and joint.json."""
     import argparse
     import sys
     from pathlib import Path
 
     p = argparse.ArgumentParser(prog="python -m siloflow.converge.paired", description=main.__doc__)
-    p.add_argument("root", help="sweep root")
-    p.add_argument("--ref", required=True, help="the reference scene (file stem)")
-    p.add_argument("--test", required=True, help="the cheaper scene (file stem)")
+    p.add_argument("root", nargs="?", help="sweep root")
+    p.add_argument("--ref", help="the reference scene (file stem)")
+    p.add_argument("--test", help="the cheaper scene (file stem)")
     p.add_argument("--out", required=True, help="output directory")
+    p.add_argument("--between", nargs=2, metavar=("FINER", "COARSER"), help="two pairs.parquet of one reference")
     p.add_argument("--with-pairs", help="an earlier pairs.parquet: its seeds without runs under ROOT are added")
     p.add_argument(
         "--ref-from",
@@ -309,6 +344,31 @@ def main(argv: Sequence[str] | None = None) -> int:
         "the reference runs of seeds that have a test run under ROOT but no reference run",
     )
     a = p.parse_args(argv)
+    import json
+
+    from siloflow.atomic import atomic_path, write_text
+
+    if a.between:
+        try:
+            pairs = tests_against_each_other(pl.read_parquet(a.between[0]), pl.read_parquet(a.between[1]))
+        except ValueError as e:
+            print(f"error: {e}", file=sys.stderr)
+            return 2
+        diff = paired_differences(pairs)
+        joint = joint_test(diff)
+        out = Path(a.out)
+        out.mkdir(parents=True, exist_ok=True)
+        for name, df in (("pairs", pairs), ("differences", diff)):
+            with atomic_path(out / f"{name}.parquet") as tmp:
+                df.write_parquet(tmp)
+        doc = {"ref": a.between[0], "test": a.between[1], "seeds": pairs["seed"].to_list(), **joint}
+        write_text(out / "joint.json", json.dumps(doc, indent=2) + "\n")
+        with pl.Config(tbl_rows=-1, tbl_cols=-1, tbl_width_chars=200):
+            print(diff)
+        print(f"all differences zero: chi2 = {joint['chi2']:.2f} on {joint['dof']} degrees of freedom, p = {joint['p']:.3g}")
+        return 0
+    if not (a.root and a.ref and a.test):
+        p.error("ROOT, --ref and --test are needed (or --between FINER COARSER)")
     try:
         known = pl.read_parquet(a.ref_from) if a.ref_from else None
         pairs = pair_runs(sweep_runs(a.root, a.ref), sweep_runs(a.root, a.test), known)
@@ -322,10 +382,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     joint = joint_test(diff)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
-    import json
-
-    from siloflow.atomic import atomic_path, write_text
-
     for name, df in (("pairs", pairs), ("differences", diff), ("costs", costs)):
         with atomic_path(out / f"{name}.parquet") as tmp:
             df.write_parquet(tmp)
