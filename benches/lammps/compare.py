@@ -601,12 +601,12 @@ def main():
         sf_states = {x: read_siloflow_dump(cdir / siloflow_dump_name(x)) for x in precisions}
         checks[case] = {"start": m0}
         states = [("start", start), ("LAMMPS", lmp_state)] + [(f"siloflow {x}", st) for x, st in sf_states.items()]
+        # LAMMPS against the first siloflow state; each siloflow state against LAMMPS.
+        first_sf = sf_states[precisions[0]]
         for name, st in states:
             mm = m0 if name == "start" else measure(st, ph, hole)
             checks[case][name] = mm
             disp = "" if name == "start" else f"{rms_difference(st, start):.3e}"
-            # LAMMPS against the first siloflow state; each siloflow state against LAMMPS.
-            first_sf = sf_states[precisions[0]]
             other = "" if name == "start" else f"{rms_difference(lmp_state, first_sf if name == 'LAMMPS' else st):.3e}"
             print(
                 f"| {case} | {name} | {mm['pair_contacts']} | {mm['wall_contacts']} | {mm['mean_overlap_rp']:.3e} "

@@ -111,11 +111,7 @@ def pair_runs(
     agree (the same fill, build and analysis): the counted quantities to the last bit, the fitted
     ones within :data:`FIT_RTOL`, the timings not at all. A table that disagrees is refused,
     since its other rows could not be trusted either."""
-    known: dict[int, dict[str, float]] = {}
-    if known_ref is not None:
-        names = [c for c in known_ref.columns if c.startswith("ref_")]
-        for row in known_ref.select(["seed", *names]).iter_rows(named=True):
-            known[int(row["seed"])] = {c[4:]: float(row[c]) for c in names}
+    known = _references(known_ref) if known_ref is not None else {}
     rows = []
     for seed in sorted(set(test) & (set(ref) | set(known))):
         b = run_quantities(test[seed])
@@ -146,6 +142,15 @@ _COST_QUANTITIES = frozenset({"wall_time_s", "particle_steps_per_s", "discharge_
 #: FIT_RTOL, between the two; every other quantity (counted, not fitted) to the last bit.
 _FITTED_QUANTITIES = frozenset({"nu_v", "nu_v_se", "phi0", "phi0_se", "nu_phi", "nu_phi_se"})
 FIT_RTOL = 1e-5
+
+
+def _references(table: pl.DataFrame) -> dict[int, dict[str, float]]:
+    """A pairs table's reference side: seed → {name: value} of its ``ref_<name>`` columns."""
+    names = [c for c in table.columns if c.startswith("ref_")]
+    return {
+        int(row["seed"]): {c[4:]: float(row[c]) for c in names}
+        for row in table.select(["seed", *names]).iter_rows(named=True)
+    }
 
 
 def _check_known_reference(seed: int, run: Mapping[str, float], row: Mapping[str, float]) -> None:
@@ -294,18 +299,13 @@ def tests_against_each_other(finer: pl.DataFrame, coarser: pl.DataFrame) -> pl.D
     against the reference share that reference's noise; this one does not, so it says whether
     the two settings differ from each other (a time-step error shrinks from the coarser step to
     the finer one; a shift that comes from the reference runs' own scatter does not)."""
-    if sorted(finer["seed"].to_list()) != sorted(coarser["seed"].to_list()):
-        raise ValueError(
-            f"the two pairs tables hold other seeds: {sorted(finer['seed'].to_list())} and {sorted(coarser['seed'].to_list())}"
-        )
-    names = [c[4:] for c in finer.columns if c.startswith("ref_")]
+    ref_f, ref_c = _references(finer), _references(coarser)
+    if sorted(ref_f) != sorted(ref_c):
+        raise ValueError(f"the two pairs tables hold other seeds: {sorted(ref_f)} and {sorted(ref_c)}")
+    for seed, values in ref_f.items():
+        _check_known_reference(seed, values, ref_c[seed])
+    names = [col[4:] for col in finer.columns if col.startswith("ref_")]
     f, c = finer.sort("seed"), coarser.sort("seed")
-    for row_f, row_c in zip(f.iter_rows(named=True), c.iter_rows(named=True)):
-        _check_known_reference(
-            int(row_f["seed"]),
-            {k: float(row_f["ref_" + k]) for k in names},
-            {k: float(row_c["ref_" + k]) for k in names if "ref_" + k in row_c},
-        )
     return pl.DataFrame(
         {
             "seed": f["seed"],
@@ -348,49 +348,43 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     from siloflow.atomic import atomic_path, write_text
 
+    costs: pl.DataFrame | None = None
     if a.between:
         try:
             pairs = tests_against_each_other(pl.read_parquet(a.between[0]), pl.read_parquet(a.between[1]))
         except ValueError as e:
             print(f"error: {e}", file=sys.stderr)
             return 2
-        diff = paired_differences(pairs)
-        joint = joint_test(diff)
-        out = Path(a.out)
-        out.mkdir(parents=True, exist_ok=True)
-        for name, df in (("pairs", pairs), ("differences", diff)):
-            with atomic_path(out / f"{name}.parquet") as tmp:
-                df.write_parquet(tmp)
-        doc = {"ref": a.between[0], "test": a.between[1], "seeds": pairs["seed"].to_list(), **joint}
-        write_text(out / "joint.json", json.dumps(doc, indent=2) + "\n")
-        with pl.Config(tbl_rows=-1, tbl_cols=-1, tbl_width_chars=200):
-            print(diff)
-        print(f"all differences zero: chi2 = {joint['chi2']:.2f} on {joint['dof']} degrees of freedom, p = {joint['p']:.3g}")
-        return 0
-    if not (a.root and a.ref and a.test):
-        p.error("ROOT, --ref and --test are needed (or --between FINER COARSER)")
-    try:
-        known = pl.read_parquet(a.ref_from) if a.ref_from else None
-        pairs = pair_runs(sweep_runs(a.root, a.ref), sweep_runs(a.root, a.test), known)
-    except ValueError as e:
-        print(f"error: {e} (finished runs of {a.ref} and {a.test} under {a.root}/runs/)", file=sys.stderr)
-        return 2
-    if a.with_pairs:
-        pairs = merge_pairs(pairs, pl.read_parquet(a.with_pairs))
+        ref, test = a.between
+    else:
+        if not (a.root and a.ref and a.test):
+            p.error("ROOT, --ref and --test are needed (or --between FINER COARSER)")
+        try:
+            known = pl.read_parquet(a.ref_from) if a.ref_from else None
+            pairs = pair_runs(sweep_runs(a.root, a.ref), sweep_runs(a.root, a.test), known)
+        except ValueError as e:
+            print(f"error: {e} (finished runs of {a.ref} and {a.test} under {a.root}/runs/)", file=sys.stderr)
+            return 2
+        if a.with_pairs:
+            pairs = merge_pairs(pairs, pl.read_parquet(a.with_pairs))
+        # The timings of --between's tables are their own runs', so only a study of runs has costs.
+        costs = paired_costs(pairs)
+        ref, test = a.ref, a.test
     diff = paired_differences(pairs)
-    costs = paired_costs(pairs)
     joint = joint_test(diff)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
-    for name, df in (("pairs", pairs), ("differences", diff), ("costs", costs)):
+    tables = [("pairs", pairs), ("differences", diff)] + ([("costs", costs)] if costs is not None else [])
+    for name, df in tables:
         with atomic_path(out / f"{name}.parquet") as tmp:
             df.write_parquet(tmp)
-    doc = {"ref": a.ref, "test": a.test, "seeds": pairs["seed"].to_list(), **joint}
+    doc = {"ref": ref, "test": test, "seeds": pairs["seed"].to_list(), **joint}
     write_text(out / "joint.json", json.dumps(doc, indent=2) + "\n")
     with pl.Config(tbl_rows=-1, tbl_cols=-1, tbl_width_chars=200):
         print(f"{pairs.height} seed(s): {pairs['seed'].to_list()}")
         print(diff)
-        print(costs)
+        if costs is not None:
+            print(costs)
     print(f"all differences zero: chi2 = {joint['chi2']:.2f} on {joint['dof']} degrees of freedom, p = {joint['p']:.3g}")
     return 0
 
