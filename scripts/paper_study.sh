@@ -56,6 +56,21 @@ activate() {
     SCENES="$p/src/scenes"
 }
 
+# One line per command that simulates, appended to DIR/machines.log: when, the command, and the
+# CPU it ran on (/proc/cpuinfo), so that every wall time in DIR can be put beside its machine
+# (a run resumed in another session may have run on several).
+log_machine() {
+    mkdir -p "$1"
+    local model family cpu_model mhz
+    model=$(grep -m1 '^model name' /proc/cpuinfo | cut -d: -f2- | sed 's/^ *//')
+    family=$(grep -m1 '^cpu family' /proc/cpuinfo | cut -d: -f2 | tr -d ' ')
+    cpu_model=$(grep -m1 '^model[[:space:]]*:' /proc/cpuinfo | cut -d: -f2 | tr -d ' ')
+    mhz=$(grep -m1 '^cpu MHz' /proc/cpuinfo | cut -d: -f2 | tr -d ' ')
+    printf '%s\t%s\tcpu="%s" family %s model %s, %s MHz, %s logical CPUs\n' \
+        "$(date -u +%Y-%m-%dT%H:%M:%SZ)" "$CMDLINE" "$model" "$family" "$cpu_model" "$mhz" "$(nproc)" >> "$1/machines.log"
+}
+CMDLINE="$*"
+
 # The reduced silo at the paper's stiffness for one time step (tc20, tc40 or 1e-6): the pinned
 # commit's scene, or for a scene that came after it the work tree's copy, frozen into
 # runs/dt_kn1e8/scenes/ on the first call with the commit it came from (<name>.commit; the
@@ -93,6 +108,7 @@ pin)
 fill)
     activate
     mkdir -p runs/logs
+    log_machine runs/paper
     python - "$SCENES/paper_R09.toml" <<'PY'
 import json, sys, time
 from siloflow.sweep import make_tasks, fill_task
@@ -118,6 +134,7 @@ dt | dt40 | dt-step)
     activate
     scenes=()
     for s in "${steps[@]}"; do scenes+=("$(dt_scene "$s")"); done
+    log_machine runs/dt_kn1e8
     siloflow sweep "${scenes[@]}" --out runs/dt_kn1e8 --seed-list "$@" --workers 1 --threads-per-worker 1
     ;;
 paper)
@@ -132,6 +149,7 @@ paper)
         for r in 07 09 11 13; do cp "scenes/paper_R$r$suffix.toml" runs/paper/scenes/; done
         git log -1 --format=%H -- "scenes/paper_R09$suffix.toml" > runs/paper/scenes/COMMIT
     fi
+    log_machine runs/paper
     siloflow sweep runs/paper/scenes/paper_R*.toml --out runs/paper --seed-list 1 \
         --workers 1 --threads-per-worker 1
     ;;
@@ -154,6 +172,7 @@ dt-report)
         done
         sed -i "s#$ROOT/##g" "$dst/run.json" "$dst/task.json"
     done
+    [ -f runs/dt_kn1e8/machines.log ] && cp runs/dt_kn1e8/machines.log "$out/machines.log"
     test=${3:-stiff_R06_tc20}
     earlier=()
     res="$out"

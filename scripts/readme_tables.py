@@ -97,6 +97,8 @@ FIT_ROWS = [
     ("w_eq3_measured_phi0", "C", "Eq. 3 C (with the measured φ(0))", ""),
     ("beverloo", "C", "Beverloo C (φ_b = 0.64)", ""),
     ("beverloo", "k", "Beverloo k", ""),
+    ("v0_power_law", "m", "exponent m of v(0) = A (R/R_ref)^m", "1/2"),
+    ("w_over_phi0_power_law", "m", "exponent m of W/φ(0) = A (R/R_ref)^m", "5/2"),
 ]
 
 
@@ -106,6 +108,8 @@ def fits(doc: dict) -> list[str]:
         "|---|---|---|---|---|---|---|",
     ]
     for key, par, label, paper in FIT_ROWS:
+        if key not in doc["fits"]:  # a report from before this fit existed
+            continue
         f = doc["fits"].get(key)
         if f is None:
             out.append(f"| {label} | skipped | | | | | {paper} |")
@@ -123,6 +127,19 @@ def fits(doc: dict) -> list[str]:
             f"| C predicted by the profiles, π√2 c/(1 + 1/ν_v + 1/ν_φ) | {pm(c['value'], c['error'])} | | | | "
             f"| {doc['paper']['eq3_constant']:.3f} (the paper's shapes, c = 1) |"
         )
+    return out
+
+
+def verdicts(doc: dict) -> list[str]:
+    """The paper's claims against ours (the report's verdicts; empty for a report that predates
+    them)."""
+    if "verdicts" not in doc:
+        return []
+    out = ["| claim | paper | ours | holds | by how much | test |", "|---|---|---|---|---|---|"]
+    for v in doc["verdicts"]:
+        word = "not decided" if v["holds"] is None else ("yes" if v["holds"] else "**no**")
+        note = f" ({v['note']})" if v["note"] else ""
+        out.append(f"| {v['claim']} | {v['paper']} | {v['ours']} | {word} | {v['deviation']}{note} | {v['test']} |")
     return out
 
 
@@ -208,7 +225,10 @@ def main(root_arg: str) -> None:
         ("Fits", fits(doc)),
         ("W's SE against the spread across seeds", ensemble(root, runs)),
         ("Flux decomposition (means over seeds ± SE of the mean)", decomposition(runs)),
+        ("The paper's claims", verdicts(doc)),
     ):
+        if not lines:
+            continue
         print(f"### {title}\n")
         print("\n".join(lines))
         print()

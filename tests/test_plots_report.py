@@ -46,7 +46,7 @@ def test_report_writes_figures_tables_and_fits(full_report):
     out, res = full_report
     for name in ("fig2.png", "fig3.png", "w_of_R.png"):
         assert_png(out / name)
-    assert set(res["files"]) == {"fig2", "fig3", "w_of_R", "sweep", "fits"}
+    assert set(res["files"]) == {"fig2", "fig3", "w_of_R", "sweep", "fits", "verdicts"}
     t = pq.read_table(out / "sweep.parquet")
     assert t.num_rows == 5
     assert t.schema.field("R").metadata[b"unit"] == b"m"
@@ -93,8 +93,11 @@ def test_report_with_two_runs_skips_the_phi0_fit(tmp_path, capsys):
 def test_report_with_one_run(tmp_path, capsys):
     d = make_run(tmp_path / "R07", 7 * R_P)
     res = report.report([d], tmp_path / "png")
-    assert set(res["skipped"]) == {"phi0_of_R", "w_eq3", "beverloo"}
+    assert set(res["skipped"]) == {"phi0_of_R", "w_eq3", "beverloo", "v0_power_law", "w_over_phi0_power_law"}
     assert "at least 2 radii, got 1" in res["skipped"]["beverloo"]
+    assert "at least 2 distinct radii, got 1" in res["skipped"]["v0_power_law"]
+    undecided = {v["claim"] for v in res["verdicts"] if v["holds"] is None}
+    assert undecided == {"v(0) grows as sqrt(R)", "phi(0) saturates with R", "W grows as R^(5/2) once phi(0)(R) is factored out"}
     assert res["fits"]["velocity_collapse"] is not None
     assert_png(tmp_path / "png" / "w_of_R.png")
 

@@ -11,6 +11,8 @@ Loads finished runs (``run.json`` with ``"complete": true``), or the finished ru
 * ``fits.json`` (every fit's parameters with their quoted ``errors`` and their
   ``errors_unscaled``, ``error_scale``, ``chi2``, ``dof``, ``chi2_dof``, ``p_value`` and
   ``model_rejected``, and the fits that were skipped with the reason),
+* ``verdicts.parquet`` (each claim of the paper, our number, whether it holds and by how much:
+  :mod:`siloflow.analysis.verdicts`; the same list is in ``fits.json`` under ``verdicts``),
 * ``ensemble.parquet`` (a sweep with several seeds per scene: W's SE from the spread across
   seeds beside the mean blocking SE, :mod:`siloflow.ensemble`; the W(R) fits then use it).
 
@@ -44,7 +46,7 @@ from . import plots
 from .atomic import atomic_path, write_text
 from .cmdline import ArgumentParser, run_subcommand
 
-__all__ = ["report", "main", "summary_text", "continuity_lines", "chi2_dof_plausible", "fit_quality"]
+__all__ = ["report", "main", "summary_text", "continuity_lines", "verdict_lines", "chi2_dof_plausible", "fit_quality"]
 
 #: Units of the sweep table's columns (written as Arrow field metadata ``unit``).
 SWEEP_UNITS = {
@@ -83,6 +85,8 @@ SWEEP_UNITS = {
     "phi0_fit_se": "1",
     "nu_phi_R": "1",
     "nu_phi_R_se": "1",
+    "phi_mean": "1",
+    "phi_mean_se": "1",
     # The columns a sweep's runs.parquet adds (siloflow sweep).
     "scene": "",
     "seed": "",
@@ -239,6 +243,12 @@ def summary_text(a: an.Analysis) -> str:
     lines.append(
         f"  Eq. 3 with measured phi(0): C = {_pm(a.w_eq3_measured_phi0, 'C')}{chi(a.w_eq3_measured_phi0)}"
     )
+    for f, what, paper in ((a.v0_power, "v(0)", "1/2"), (a.w_phi0_power, "W/phi(0)", "5/2")):
+        if f is not None:
+            lines.append(
+                f"  {what} = A (R/R_ref)^m, free exponent: m = {_pm(f, 'm')} (paper {paper}; "
+                f"R_ref = {f.extra['R_ref']:.4g} m){chi(f)}"
+            )
     if a.eq3_constant_from_profiles is not None:
         cp = a.eq3_constant_from_profiles
         lines.append(
@@ -265,7 +275,18 @@ def summary_text(a: an.Analysis) -> str:
     lines.extend(v0_lines(a))
     lines.extend(steadiness_lines(a))
     lines.extend(continuity_lines(a))
+    lines.extend(verdict_lines(an.verdicts(a)))
     return "\n".join(lines)
+
+
+def verdict_lines(vs: Sequence[an.Verdict]) -> list[str]:
+    """The paper's claims against ours, one line each: holds / fails / not decided."""
+    lines = ["  the paper's claims (holds: within 2 SE where it is a comparison):"]
+    for v in vs:
+        word = "not decided" if v.holds is None else ("holds" if v.holds else "FAILS")
+        note = f"; {v.note}" if v.note else ""
+        lines.append(f"    {v.claim}: {word}. Paper: {v.paper}; ours: {v.ours}; {v.deviation}{note}")
+    return lines
 
 
 def chi2_dof_plausible(chi2: float, dof: int) -> bool:
@@ -414,6 +435,11 @@ def report(
             "model": "C = pi sqrt(2) c / (1 + 1/nu_v + 1/nu_phi)",
             **a.eq3_constant_from_profiles.to_dict(),
         }
+    vs = an.verdicts(a)
+    ver_path = out / "verdicts.parquet"
+    with atomic_path(ver_path) as tmp:
+        pq.write_table(an.verdict_table(vs).to_arrow(), tmp)
+    files["verdicts"] = str(ver_path)
     if a.ensemble is not None:
         ens_path = out / "ensemble.parquet"
         write_units_table(a.ensemble, ens_path)
@@ -429,6 +455,7 @@ def report(
         "fits": fits,
         "skipped": {_FIT_KEYS.get(k, k): v for k, v in a.skipped.items()},
         "w_errors": a.w_errors,
+        "verdicts": [{k: an.json_num(x) for k, x in v.to_dict().items()} for v in vs],
     }
     if a.ensemble is not None:
         doc["ensemble"] = [{k: an.json_num(v) for k, v in r.items()} for r in a.ensemble.iter_rows(named=True)]

@@ -8,6 +8,7 @@ The package's modules, one concern each (every public name is importable from he
 * :mod:`~siloflow.analysis.collapse`: the profile shape, profile fits and the collapses;
 * :mod:`~siloflow.analysis.scaling`: v(0), φ(0), W against R (Eqs. 1–3, Beverloo);
 * :mod:`~siloflow.analysis.pipeline`: the sweep table and :func:`analyze`;
+* :mod:`~siloflow.analysis.verdicts`: each claim of the paper against an analysis;
 * :mod:`~siloflow.analysis.results` and :mod:`~siloflow.analysis.fitting`: the typed results
   and the weighted least squares behind every fit.
 
@@ -59,7 +60,7 @@ from siloflow.analysis.pipeline import (
     sweep_row,
     sweep_table,
 )
-from siloflow.analysis.profiles import bin_edges, packing_profile, split_profiles, velocity_profile
+from siloflow.analysis.profiles import bin_edges, outlet_mean_phi, packing_profile, split_profiles, velocity_profile
 from siloflow.analysis.results import Estimate, Fit, Profile, json_num
 from siloflow.analysis.run import Run, RunResults, load_run, load_runs, read_run
 from siloflow.analysis.scaling import (
@@ -68,12 +69,16 @@ from siloflow.analysis.scaling import (
     eq3_constant,
     fit_beverloo,
     fit_phi0,
+    fit_power_law,
+    fit_v0_power,
     fit_w_eq3,
     fit_w_eq3_measured_phi0,
+    fit_w_over_phi0_power,
     phi0_model,
     v0_vs_sqrt2gR,
     w_eq3_model,
 )
+from siloflow.analysis.verdicts import Verdict, verdict_table, verdicts
 
 __all__ = [
     "DECOMPOSITION_ESTIMATES",
@@ -100,12 +105,16 @@ __all__ = [
     "eq3_constant",
     "fit_beverloo",
     "fit_phi0",
+    "fit_power_law",
     "fit_profile",
+    "fit_v0_power",
+    "fit_w_over_phi0_power",
     "fit_w_eq3",
     "fit_w_eq3_measured_phi0",
     "json_num",
     "load_run",
     "load_runs",
+    "outlet_mean_phi",
     "packing_profile",
     "phi0_model",
     "profile_shape",
@@ -116,5 +125,8 @@ __all__ = [
     "SWEEP_SCHEMA",
     "v0_vs_sqrt2gR",
     "velocity_profile",
+    "Verdict",
+    "verdict_table",
+    "verdicts",
     "w_eq3_model",
 ]

@@ -13,6 +13,7 @@ import polars as pl
 
 from siloflow.analysis.collapse import collapse_packing, collapse_velocity
 from siloflow.analysis.frames import crossing_directions
+from siloflow.analysis.profiles import outlet_mean_phi
 from siloflow.analysis.results import Estimate, Fit, Profile
 from siloflow.analysis.run import Run
 from siloflow.analysis.scaling import (
@@ -20,8 +21,10 @@ from siloflow.analysis.scaling import (
     eq3_constant,
     fit_beverloo,
     fit_phi0,
+    fit_v0_power,
     fit_w_eq3,
     fit_w_eq3_measured_phi0,
+    fit_w_over_phi0_power,
     v0_vs_sqrt2gR,
 )
 
@@ -36,6 +39,8 @@ FIT_NAMES = {
     "w_eq3": "w_eq3",
     "w_eq3_measured_phi0": "w_eq3_measured_phi0",
     "beverloo": "beverloo",
+    "v0_power": "v0_power_law",
+    "w_phi0_power": "w_over_phi0_power_law",
 }
 
 
@@ -218,6 +223,12 @@ class Analysis:
     w_eq3: Fit | None = None
     w_eq3_measured_phi0: Fit | None = None
     beverloo: Fit | None = None
+    #: v(0) = A (R/R_ref)^m with a free exponent (the paper's √R: m = 1/2), on the same v(0) as
+    #: ``v0_scaling``.
+    v0_power: Fit | None = None
+    #: W/φ(0) = A (R/R_ref)^m with a free exponent (Eq. 3: m = 5/2), on the same W and φ(0) as
+    #: ``w_eq3_measured_phi0``.
+    w_phi0_power: Fit | None = None
     eq3_constant_from_profiles: Estimate | None = None
     skipped: dict[str, str] = field(default_factory=dict)
     #: Several seeds per scene: W's spread across seeds per scene
@@ -229,8 +240,7 @@ class Analysis:
 
     def fits(self) -> dict[str, Fit]:
         """The fits that were done, by name."""
-        names = ["v_collapse", "phi_collapse", "v0_scaling", "phi0_fit", "w_eq3", "w_eq3_measured_phi0", "beverloo"]
-        return {n: getattr(self, n) for n in names if getattr(self, n) is not None}
+        return {n: getattr(self, n) for n in FIT_NAMES if getattr(self, n) is not None}
 
 
 def analyze(
@@ -297,8 +307,9 @@ def analyze(
     if vc is not None:
         t = vc.tables["per_R"]
         attempt("v0_scaling", lambda: v0_vs_sqrt2gR(t["R"], t["v0"], t["v0_se"], g))
+        attempt("v0_power", lambda: fit_v0_power(t["R"], t["v0"], t["v0_se"]))
     else:
-        skipped["v0_scaling"] = "needs the velocity collapse (skipped)"
+        skipped["v0_scaling"] = skipped["v0_power"] = "needs the velocity collapse (skipped)"
     if pc is not None:
         t = pc.tables["per_R"]
         pf = attempt("phi0_fit", lambda: fit_phi0(t["R"], t["phi0"], t["phi0_se"]))
@@ -310,8 +321,9 @@ def analyze(
         else:
             skipped["w_eq3"] = "needs the phi(0)(R) fit (skipped)"
         attempt("w_eq3_measured_phi0", lambda: fit_w_eq3_measured_phi0(R, W, W_se, rho, g, t["phi0"], t["phi0_se"]))
+        attempt("w_phi0_power", lambda: fit_w_over_phi0_power(R, W, W_se, t["phi0"], t["phi0_se"]))
     else:
-        for n in ("phi0_fit", "w_eq3", "w_eq3_measured_phi0"):
+        for n in ("phi0_fit", "w_eq3", "w_eq3_measured_phi0", "w_phi0_power"):
             skipped[n] = "needs the packing collapse (skipped)"
     attempt("beverloo", lambda: fit_beverloo(R, W, W_se, rho, phi_b, g, d))
     c_pred = None
@@ -334,8 +346,9 @@ def analyze(
     if pc is not None:
         t = pc.tables["per_R"]
         extra_cols += [t["phi0"].alias("phi0_fit"), t["phi0_se"].alias("phi0_fit_se"), t["nu_phi_R"], t["nu_phi_R_se"]]
-    if extra_cols:
-        sweep = sweep.with_columns(extra_cols)
+    means = [outlet_mean_phi(r.frame("packing"), r.R, r.window) for r in runs]
+    extra_cols += [pl.Series("phi_mean", [m.value for m in means]), pl.Series("phi_mean_se", [m.se for m in means])]
+    sweep = sweep.with_columns(extra_cols)
     return Analysis(
         runs=list(runs),
         sweep=sweep,
@@ -352,6 +365,8 @@ def analyze(
         w_eq3=res.get("w_eq3"),
         w_eq3_measured_phi0=res.get("w_eq3_measured_phi0"),
         beverloo=res.get("beverloo"),
+        v0_power=res.get("v0_power"),
+        w_phi0_power=res.get("w_phi0_power"),
         eq3_constant_from_profiles=c_pred,
         skipped=skipped,
         ensemble=ens,

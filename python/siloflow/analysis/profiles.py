@@ -13,8 +13,9 @@ import polars as pl
 from siloflow import _core
 from siloflow._typing import Array
 from siloflow.analysis.frames import Table, _frame, _require, crossing_directions
+from siloflow.analysis.results import Estimate
 
-__all__ = ["bin_edges", "packing_profile", "split_profiles", "velocity_profile"]
+__all__ = ["bin_edges", "outlet_mean_phi", "packing_profile", "split_profiles", "velocity_profile"]
 
 
 def bin_edges(R: float, bins: int | Sequence[float]) -> Array:
@@ -137,6 +138,31 @@ def packing_profile(packing: Table, window: tuple[float, float] | None = None) -
         pl.Series("phi_se", np.asarray(p["se"], dtype=float)),
         pl.Series("snapshots", np.asarray(p["counts"], dtype=np.uint64), dtype=pl.UInt64),
     ).select("bin", "r_lo", "r_hi", "r_mid", "phi", "phi_se", "snapshots")
+
+
+def outlet_mean_phi(packing: Table, R: float, window: tuple[float, float] | None = None) -> Estimate:
+    """The mean volume fraction over the outlet disk, ⟨φ⟩ = Σ A_i φ_i / Σ A_i over the radial bins
+    inside R (A_i = π (r_hi² − r_lo²)), per snapshot, then averaged over the snapshots (in
+    ``window``, as :func:`packing_profile`); SE = s/√N over the N snapshots, the convention of
+    φ(r)'s own SE. Each snapshot's mean is taken over its non-empty bins (NaN skipped). The paper
+    compares it with the bulk φ = 0.64.
+    """
+    df = _frame(packing, "packing")
+    _require(df, ["bin", "r_lo", "r_hi", "phi"], "packing")
+    if window is not None:
+        _require(df, ["time"], "packing")
+        t0, t1 = window
+        df = df.filter((pl.col("time") >= t0 - 1e-9) & (pl.col("time") <= t1 + 1e-9))
+    df = df.filter((pl.col("r_hi") <= R * (1.0 + 1e-9)) & pl.col("phi").is_not_nan())
+    if df.height == 0:
+        raise ValueError("outlet mean phi: no packing snapshots with bins inside R (in the sampling window)")
+    key = "snapshot" if "snapshot" in df.columns else "time"
+    _require(df, [key], "packing")
+    area = math.pi * (pl.col("r_hi") ** 2 - pl.col("r_lo") ** 2)
+    per = df.group_by(key).agg(((area * pl.col("phi")).sum() / area.sum()).alias("m"))["m"].to_numpy()
+    n = per.size
+    se = float(np.std(per, ddof=1) / math.sqrt(n)) if n > 1 else math.nan
+    return Estimate(float(np.mean(per)), se)
 
 
 def split_profiles(profiles: Table) -> tuple[pl.DataFrame, pl.DataFrame]:

@@ -19,6 +19,9 @@ __all__ = [
     "eq3_constant",
     "fit_beverloo",
     "fit_phi0",
+    "fit_power_law",
+    "fit_v0_power",
+    "fit_w_over_phi0_power",
     "fit_w_eq3",
     "fit_w_eq3_measured_phi0",
     "phi0_model",
@@ -57,6 +60,53 @@ def v0_vs_sqrt2gR(R: ArrayLike, v0: ArrayLike, v0_se: ArrayLike, g: float) -> Fi
         }
     )
     return _make_fit(text, ["c"], popt, pcov, chi2, v.size, tables={"per_R": table})
+
+
+def fit_power_law(what: str, R: ArrayLike, y: ArrayLike, y_se: ArrayLike, quantity: str) -> Fit:
+    """Fit y = A (R/R_ref)^m for the amplitude A and the free exponent m (weighted).
+
+    R_ref is the weighted geometric mean of R (weights 1/(σ_y/y)²), which makes A and m nearly
+    uncorrelated; it is kept in ``extra["R_ref"]`` (m). The start is the weighted straight line
+    of ln y against ln R. Needs at least 2 distinct radii (the exponent is undetermined at one).
+    """
+    R_, v, s = _arr(R, "R"), _arr(y, quantity), _arr(y_se, f"{quantity}_se")
+    _same_len(R=R_, **{quantity: v, f"{quantity}_se": s})
+    if np.any(R_ <= 0) or np.any(v <= 0):
+        raise ValueError(f"{what}: R and {quantity} must be > 0 for a power law")
+    if np.unique(R_).size < 2:
+        raise ValueError(f"{what}: the exponent needs at least 2 distinct radii, got {np.unique(R_).size}")
+    if np.any(~np.isfinite(s)) or np.any(s <= 0):
+        raise ValueError(f"{what}: standard errors must be finite and > 0")
+    w = (v / s) ** 2  # weights of ln y
+    ref = float(np.exp(np.sum(w * np.log(R_)) / np.sum(w)))
+    x = np.log(R_ / ref)
+    X = np.stack([np.ones_like(x), x], axis=1) * np.sqrt(w)[:, None]
+    coef, *_ = np.linalg.lstsq(X, np.log(v) * np.sqrt(w), rcond=None)
+    text = f"{quantity} = A (R/R_ref)^m"
+    xr = R_ / ref
+    start = [float(np.exp(coef[0])), float(coef[1])]
+    popt, pcov, chi2 = _fit(what, text, lambda i, A, m: A * xr[i] ** m, v, s, ["A", "m"], start, points="radii")
+    return _make_fit(text, ["A", "m"], popt, pcov, chi2, v.size, extra={"R_ref": ref})
+
+
+def fit_v0_power(R: ArrayLike, v0: ArrayLike, v0_se: ArrayLike) -> Fit:
+    """v(0) = A (R/R_ref)^m with a free exponent: Eq. 1 of the paper says m = 1/2."""
+    return fit_power_law("v(0) power law", R, np.abs(_arr(v0, "v0")), v0_se, "v0")
+
+
+def fit_w_over_phi0_power(
+    R: ArrayLike, W: ArrayLike, W_se: ArrayLike, phi0: ArrayLike, phi0_se: ArrayLike
+) -> Fit:
+    """W/φ(0) = A (R/R_ref)^m with a free exponent: Eq. 3 (3D) says m = 5/2 once φ(0)(R) is
+    factored out. σ of each point: (W/φ0) √((σ_W/W)² + (σ_φ0/φ0)²), as in
+    :func:`fit_w_eq3_measured_phi0`."""
+    R_, w, s = _arr(R, "R"), _arr(W, "W"), _arr(W_se, "W_se")
+    p0, ps = _arr(phi0, "phi0"), _arr(phi0_se, "phi0_se")
+    _same_len(R=R_, W=w, W_se=s, phi0=p0, phi0_se=ps)
+    if np.any(p0 <= 0):
+        raise ValueError("W/phi(0) power law: phi(0) must be > 0")
+    y = w / p0
+    return fit_power_law("W/phi(0) power law", R_, y, y * np.sqrt((s / w) ** 2 + (ps / p0) ** 2), "W_over_phi0")
 
 
 def phi0_model(R: ArrayLike | float, phi_inf: float, alpha: float, beta: float) -> Array:

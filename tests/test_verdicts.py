@@ -1,0 +1,117 @@
+"""The paper's claims tested against an analysis (siloflow.analysis.verdicts), the free-exponent
+power laws behind two of them, and the mean φ over the outlet."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import polars as pl
+import pytest
+
+from siloflow import analysis as A
+from synthetic_runs import R_P, Truth, make_sweep
+
+# Two numbers drawn from their distributions differ by more than 4 SE with probability 6e-5:
+# the bound for the synthetic truths below, which the fits must recover.
+K = 4.0
+
+
+def test_power_law_recovers_an_exact_exponent_and_its_first_order_error():
+    R = np.array([5.0, 7.0, 9.0, 11.0, 13.0]) * R_P
+    y = 3.0 * R**0.7
+    rel = 0.01
+    f = A.fit_power_law("test", R, y, rel * y, "y")
+    assert f["m"] == pytest.approx(0.7, abs=1e-9)
+    assert f.chi2 == pytest.approx(0.0, abs=1e-12)
+    assert f["A"] == pytest.approx(3.0 * f.extra["R_ref"] ** 0.7, rel=1e-9)
+    # ln y has the error rel at every point, so m is a straight-line slope in ln R with
+    # var(m) = rel² / Σ (ln R − mean ln R)² (to first order in rel).
+    x = np.log(R)
+    assert f.err("m") == pytest.approx(rel / math.sqrt(np.sum((x - x.mean()) ** 2)), rel=1e-3)
+    # At R_ref (the weighted geometric mean) A and m are uncorrelated to first order.
+    assert abs(f.cov_unscaled[0, 1]) / math.sqrt(f.cov_unscaled[0, 0] * f.cov_unscaled[1, 1]) < 1e-3
+
+
+def test_power_law_refuses_one_radius_and_non_positive_values():
+    R = np.full(4, 6 * R_P)
+    with pytest.raises(ValueError, match="at least 2 distinct radii, got 1"):
+        A.fit_v0_power(R, np.ones(4), np.full(4, 0.01))
+    with pytest.raises(ValueError, match="must be > 0"):
+        A.fit_power_law("test", [0.1, 0.2], [1.0, -1.0], [0.1, 0.1], "y")
+    with pytest.raises(ValueError, match="phi\\(0\\) must be > 0"):
+        A.fit_w_over_phi0_power([0.1, 0.2], [1.0, 2.0], [0.1, 0.1], [0.3, 0.0], [0.01, 0.01])
+
+
+def test_outlet_mean_phi_is_the_area_weighted_mean_inside_R():
+    R = 0.1
+    rows = []
+    for snap, (a, b, c) in enumerate([(0.2, 0.6, 0.9), (0.4, 0.4, 0.9)]):
+        for k, (lo, hi, phi) in enumerate([(0.0, R / 2, a), (R / 2, R, b), (R, 1.5 * R, c)]):
+            rows.append({"snapshot": snap, "time": float(snap), "bin": k, "r_lo": lo, "r_hi": hi, "phi": phi})
+    t = pl.DataFrame(rows)
+    m = A.outlet_mean_phi(t, R)
+    # Areas 1 : 3 inside R; the bin beyond R is left out: (0.2 + 3 * 0.6)/4 = 0.5 and 0.4.
+    assert m.value == pytest.approx(0.45, abs=1e-15)
+    assert m.se == pytest.approx(np.std([0.5, 0.4], ddof=1) / math.sqrt(2), abs=1e-15)
+    assert A.outlet_mean_phi(t, R, window=(0.5, 1.5)).value == pytest.approx(0.4, abs=1e-15)
+    with pytest.raises(ValueError, match="no packing snapshots"):
+        A.outlet_mean_phi(t, R, window=(5.0, 6.0))
+
+
+@pytest.fixture(scope="module")
+def analyses(tmp_path_factory):
+    base = tmp_path_factory.mktemp("verdicts")
+    out = {}
+    for name, truth in {"paper": Truth(), "other": Truth(nu_v=3.0, c_v=0.85)}.items():
+        dirs = make_sweep(base / name, ks=(5, 7, 9, 11, 13), truth=truth)
+        out[name] = (truth, A.analyze([A.Run(d) for d in dirs]))
+    return out
+
+
+def test_mean_phi_over_the_outlet_of_synthetic_runs(analyses):
+    truth, a = analyses["paper"]
+    # ∫₀¹ (1 − x²)^(1/ν) 2x dx = 1/(1 + 1/ν): the disk mean is φ(0)/(1 + 1/ν_φ).
+    for R, m, se in a.sweep.select("R", "phi_mean", "phi_mean_se").iter_rows():
+        expect = truth.phi0(R) / (1.0 + 1.0 / truth.nu_phi)
+        assert abs(m - expect) < K * se, (R, m, se, expect)
+
+
+def test_free_exponents_of_synthetic_runs(analyses):
+    for _, a in analyses.values():
+        for f, m in ((a.v0_power, 0.5), (a.w_phi0_power, 2.5)):
+            assert abs(f["m"] - m) < K * f.err("m"), (f.model, f["m"], f.err("m"))
+
+
+def test_every_claim_holds_for_runs_made_with_the_papers_laws(analyses):
+    _, a = analyses["paper"]
+    vs = {v.claim: v for v in A.verdicts(a)}
+    assert len(vs) == 9
+    for v in vs.values():
+        assert v.holds is True, v
+        if math.isfinite(v.z) and v.claim != "phi(0) grows with R":
+            assert abs(v.z) < K, v
+
+
+def test_claims_that_the_runs_break_fail_and_the_others_hold(analyses):
+    _, a = analyses["other"]
+    vs = {v.claim: v for v in A.verdicts(a)}
+    failing = {c for c, v in vs.items() if v.holds is False}
+    assert failing == {"v(0) within 10 % of sqrt(2gR)", "v(r)/v(0) = (1 - (r/R)^2)^(1/2)"}
+    assert "5 of 5 run(s) outside" in vs["v(0) within 10 % of sqrt(2gR)"].deviation
+    z = vs["v(r)/v(0) = (1 - (r/R)^2)^(1/2)"].z
+    assert z > 10, z
+    table = A.verdict_table(list(vs.values()))
+    assert table.height == 9 and table["holds"].null_count() == 0
+
+
+def test_compare_is_two_se_and_refuses_an_unknown_error():
+    from siloflow.analysis.verdicts import Z_AGREE, compare
+
+    assert Z_AGREE == 2.0
+    assert compare(1.5, 0.25, 1.0) == (True, 2.0)
+    assert compare(0.5, 0.25, 1.0) == (True, -2.0)
+    assert compare(1.5 + 1e-12, 0.25, 1.0)[0] is False
+    holds, z = compare(1.0, math.nan, 1.0)
+    assert holds is None and math.isnan(z)
+    assert compare(1.0, 0.0, 1.0)[0] is None
