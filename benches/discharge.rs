@@ -16,8 +16,12 @@
 //! engine's: the driver's cost. Within 0.01 s of the opening no sphere falls as far as the
 //! re-insertion depth, so both follow the same trajectory.
 //!
+//! `--run-only` leaves the engine-alone comparison out, and `--out DIR` writes the runs under DIR
+//! instead of `target/bench-discharge/` (so that two benches can run side by side:
+//! `benches/workers_vs_threads.sh`).
+//!
 //! Usage: `cargo bench -p siloflow --bench discharge -- (--from DIR | --resume DIR)
-//!        [--scene FILE] [--threads 1,2] [--time T]`
+//!        [--scene FILE] [--threads 1,2] [--time T] [--run-only] [--out DIR]`
 
 #[path = "common/args.rs"]
 mod args;
@@ -52,6 +56,8 @@ fn main() {
     let mut scene_file: Option<PathBuf> = None;
     let mut threads = vec![1usize, 2];
     let mut time = 0.01f64;
+    let mut run_only = false;
+    let mut root = workspace(PathBuf::from("target/bench-discharge"));
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         match a.as_str() {
@@ -60,6 +66,8 @@ fn main() {
             "--scene" => scene_file = args.next().map(PathBuf::from).map(workspace),
             "--threads" => threads = args::thread_list(args.next()),
             "--time" => time = args.next().unwrap().parse().unwrap(),
+            "--run-only" => run_only = true,
+            "--out" => root = workspace(PathBuf::from(args.next().unwrap())),
             _ => {}
         }
     }
@@ -67,7 +75,7 @@ fn main() {
         (Some(d), None) => (d.clone(), false),
         (None, Some(d)) => (d.clone(), true),
         _ => {
-            eprintln!("usage: discharge (--from SETTLED_DIR | --resume RUN_DIR) [--scene FILE] [--threads 1,2] [--time T]");
+            eprintln!("usage: discharge (--from SETTLED_DIR | --resume RUN_DIR) [--scene FILE] [--threads 1,2] [--time T] [--run-only] [--out DIR]");
             std::process::exit(2);
         }
     };
@@ -97,7 +105,6 @@ fn main() {
     );
     println!("| threads | particle-steps/s | parallel efficiency | pairs % | neighbor % | walls % | integrate % | crossings % | reinsertion % | packing % | guard % | output % | other % | re-insertions in place / rebuilt |");
     println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
-    let root = workspace(PathBuf::from("target/bench-discharge"));
     let mut base: Option<(usize, f64)> = None;
     let mut against_engine = Vec::new();
     for &t in &threads {
@@ -135,7 +142,7 @@ fn main() {
             v.timing.relocations_in_place,
             v.timing.relocations_rebuilt,
         );
-        if !resuming {
+        if !resuming && !run_only {
             let mut sim = run::open_engine(&scene, &dir, t).unwrap_or_else(|e| panic!("{e}"));
             let steps = (time / scene.run.dt).round() as u64;
             let clock = std::time::Instant::now();

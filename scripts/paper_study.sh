@@ -24,13 +24,17 @@
 #                                              DIR/tc40 (with the work tree's installed package;
 #                                              for tc40, seeds without a reference run take its
 #                                              values from DIR/pairs.parquet)
-#   bash scripts/paper_study.sh paper STEP     the paper's radii, R = 7, 9, 11, 13 r_p, at the
+#   bash scripts/paper_study.sh paper STEP [WORKERS [THREADS]]
+#                                              the paper's radii, R = 7, 9, 11, 13 r_p, at the
 #                                              time step the measurement accepted: STEP = tc20,
 #                                              tc40 or 1e-6 (scenes/paper_R*_tc20.toml,
 #                                              paper_R*_tc40.toml or paper_R*.toml, frozen on the
 #                                              first call into runs/paper/scenes/ with the commit
-#                                              they came from), seed 1, one thread, each opened on
-#                                              the fill above: runs/paper/runs/scene=*/seed=1/
+#                                              they came from), seed 1, each opened on the fill
+#                                              above: runs/paper/runs/scene=*/seed=1/. WORKERS
+#                                              runs side by side of THREADS threads each (default
+#                                              2 and 1, the faster on two cores:
+#                                              benches/workers_vs_threads.sh)
 #   bash scripts/paper_study.sh status         where each run stands
 #
 # Every command but pin and dt-report runs the newest runs/pinned-* build (or
@@ -143,15 +147,23 @@ paper)
     1e-6) suffix="" ;;
     *) echo "paper needs the time step: tc20, tc40 or 1e-6" >&2; exit 2 ;;
     esac
+    workers=${3:-2}
+    threads=${4:-1}
     activate
     mkdir -p runs/paper/scenes
     if [ ! -e runs/paper/scenes/COMMIT ]; then
-        for r in 07 09 11 13; do cp "scenes/paper_R$r$suffix.toml" runs/paper/scenes/; done
-        git log -1 --format=%H -- "scenes/paper_R09$suffix.toml" > runs/paper/scenes/COMMIT
+        if [ -f "$SCENES/paper_R09$suffix.toml" ]; then
+            # The pinned commit has these scenes: run its own copies.
+            for r in 07 09 11 13; do cp "$SCENES/paper_R$r$suffix.toml" runs/paper/scenes/; done
+            git -C "$SCENES/.." rev-parse HEAD > runs/paper/scenes/COMMIT
+        else
+            for r in 07 09 11 13; do cp "scenes/paper_R$r$suffix.toml" runs/paper/scenes/; done
+            git log -1 --format=%H -- "scenes/paper_R09$suffix.toml" > runs/paper/scenes/COMMIT
+        fi
     fi
     log_machine runs/paper
     siloflow sweep runs/paper/scenes/paper_R*.toml --out runs/paper --seed-list 1 \
-        --workers 1 --threads-per-worker 1
+        --workers "$workers" --threads-per-worker "$threads"
     ;;
 dt-report)
     # Publishes every finished run's small outputs into DIR/runs/ (run.json, scene.toml, task.json,
