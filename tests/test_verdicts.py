@@ -115,3 +115,23 @@ def test_compare_is_two_se_and_refuses_an_unknown_error():
     holds, z = compare(1.0, math.nan, 1.0)
     assert holds is None and math.isnan(z)
     assert compare(1.0, 0.0, 1.0)[0] is None
+
+
+def test_phi0_with_both_prisms_from_a_published_run():
+    from pathlib import Path
+
+    d = Path(__file__).resolve().parents[1] / "results/paper/dt/runs/scene=stiff_R06_dt1e-6/seed=5"
+    run = A.Run(d)
+    p = run.phi0_prisms()
+    # Our prism (centred on the plane) is the one whose innermost bin run.json reports as phi(0).
+    assert p["centred"].value == run.result("phi0")
+    assert p["centred"].se == run.result("phi0_se")
+    # The paper's prism is the innermost bin of the table's phi_paper columns.
+    t = pl.read_parquet(d / "profiles.parquet").sort("bin")
+    assert (p["paper"].value, p["paper"].se) == (t["phi_paper_mean"][0], t["phi_paper_se"][0])
+    assert p["paper"].value != p["centred"].value
+
+
+def test_phi0_prisms_are_nan_without_the_prism_columns(analyses):
+    _, a = analyses["paper"]
+    assert a.sweep["phi0_paper"].is_nan().all() and a.sweep["phi0_centred"].is_nan().all()

@@ -87,6 +87,10 @@ SWEEP_UNITS = {
     "nu_phi_R_se": "1",
     "phi_mean": "1",
     "phi_mean_se": "1",
+    "phi0_paper": "1",
+    "phi0_paper_se": "1",
+    "phi0_centred": "1",
+    "phi0_centred_se": "1",
     # The columns a sweep's runs.parquet adds (siloflow sweep).
     "scene": "",
     "seed": "",

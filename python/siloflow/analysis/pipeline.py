@@ -348,6 +348,12 @@ def analyze(
         extra_cols += [t["phi0"].alias("phi0_fit"), t["phi0_se"].alias("phi0_fit_se"), t["nu_phi_R"], t["nu_phi_R_se"]]
     means = [outlet_mean_phi(r.frame("packing"), r.R, r.window) for r in runs]
     extra_cols += [pl.Series("phi_mean", [m.value for m in means]), pl.Series("phi_mean_se", [m.se for m in means])]
+    prisms = [r.phi0_prisms() for r in runs]
+    for prism in ("paper", "centred"):
+        extra_cols += [
+            pl.Series(f"phi0_{prism}", [p[prism].value for p in prisms], dtype=pl.Float64),
+            pl.Series(f"phi0_{prism}_se", [p[prism].se for p in prisms], dtype=pl.Float64),
+        ]
     sweep = sweep.with_columns(extra_cols)
     return Analysis(
         runs=list(runs),

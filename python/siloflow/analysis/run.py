@@ -251,6 +251,22 @@ class Run:
             return prof
         return prof.with_columns(eng[column].alias(column))
 
+    def phi0_prisms(self) -> dict[str, Estimate]:
+        """φ in the innermost radial bin with each prism of ``profiles.parquet`` (docs/physics.md
+        §8): ``"paper"`` (the paper's prism above the plate, z ∈ [0, 2 r_p]) and ``"centred"``
+        (ours, centred on the plane), each with its batch-means SE; NaN where the run has no
+        profiles table or the table predates the two prisms."""
+        nan = Estimate(math.nan, math.nan)
+        out = {"paper": nan, "centred": nan}
+        if not self.has("profiles"):
+            return out
+        prof = self.frame("profiles").sort("bin")
+        for k in out:
+            m, e = f"phi_{k}_mean", f"phi_{k}_se"
+            if m in prof.columns and e in prof.columns and prof.height:
+                out[k] = Estimate(float(prof[m][0]), float(prof[e][0]))
+        return out
+
     def __repr__(self) -> str:
         return f"Run({str(self.out)!r}, status={self.summary.status.value!r}, W={self.summary.results.w_kg_s} kg/s)"
 
