@@ -203,7 +203,7 @@ def fit_quality(f: an.Fit) -> str:
     return "; ".join(parts)
 
 
-def summary_text(a: an.Analysis) -> str:
+def summary_text(a: an.Analysis, verdicts: Sequence[an.Verdict] | None = None) -> str:
     """A short plain-text summary of the fits (and of the fits that were skipped). Every fit
     quotes its χ²/dof and dof (:func:`fit_quality`); errors are the quoted ones (scaled by
     √(χ²/dof) where it exceeds 1)."""
@@ -279,7 +279,7 @@ def summary_text(a: an.Analysis) -> str:
     lines.extend(v0_lines(a))
     lines.extend(steadiness_lines(a))
     lines.extend(continuity_lines(a))
-    lines.extend(verdict_lines(an.verdicts(a)))
+    lines.extend(verdict_lines(an.verdicts(a) if verdicts is None else verdicts))
     return "\n".join(lines)
 
 
@@ -466,7 +466,7 @@ def report(
     fits_path = out / "fits.json"
     write_text(fits_path, json.dumps(doc, indent=2, allow_nan=False) + "\n")
     files["fits"] = str(fits_path)
-    text = summary_text(a)
+    text = summary_text(a, vs)
     print(text, file=stream if stream is not None else sys.stdout)
     return {**doc, "files": files, "summary": text}
 

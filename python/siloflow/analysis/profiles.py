@@ -99,6 +99,18 @@ def velocity_profile(
     ).select("bin", "r_lo", "r_hi", "r_mid", "r_mean", "v", "v_se", "count")
 
 
+def _snapshots_in(packing: Table, columns: list[str], window: tuple[float, float] | None) -> pl.DataFrame:
+    """The packing table with ``columns`` required, only the snapshots with
+    ``window[0] − 1e-9 <= time <= window[1] + 1e-9`` when a window is given."""
+    df = _frame(packing, "packing")
+    _require(df, columns, "packing")
+    if window is not None:
+        _require(df, ["time"], "packing")
+        t0, t1 = window
+        df = df.filter((pl.col("time") >= t0 - 1e-9) & (pl.col("time") <= t1 + 1e-9))
+    return df
+
+
 def packing_profile(packing: Table, window: tuple[float, float] | None = None) -> pl.DataFrame:
     """Volume fraction φ(r) averaged over snapshots (paper Fig. 3a).
 
@@ -109,12 +121,7 @@ def packing_profile(packing: Table, window: tuple[float, float] | None = None) -
     instant; the one at the window's end belongs to it).
     Columns: bin, r_lo, r_hi, r_mid, phi, phi_se, snapshots.
     """
-    df = _frame(packing, "packing")
-    _require(df, ["bin", "r_lo", "r_hi", "r_mid", "phi"], "packing")
-    if window is not None:
-        _require(df, ["time"], "packing")
-        t0, t1 = window
-        df = df.filter((pl.col("time") >= t0 - 1e-9) & (pl.col("time") <= t1 + 1e-9))
+    df = _snapshots_in(packing, ["bin", "r_lo", "r_hi", "r_mid", "phi"], window)
     if df.height == 0:
         raise ValueError("packing: no snapshots (in the sampling window)")
     geo = (
@@ -147,12 +154,7 @@ def outlet_mean_phi(packing: Table, R: float, window: tuple[float, float] | None
     φ(r)'s own SE. Each snapshot's mean is taken over its non-empty bins (NaN skipped). The paper
     compares it with the bulk φ = 0.64.
     """
-    df = _frame(packing, "packing")
-    _require(df, ["bin", "r_lo", "r_hi", "phi"], "packing")
-    if window is not None:
-        _require(df, ["time"], "packing")
-        t0, t1 = window
-        df = df.filter((pl.col("time") >= t0 - 1e-9) & (pl.col("time") <= t1 + 1e-9))
+    df = _snapshots_in(packing, ["bin", "r_lo", "r_hi", "phi"], window)
     df = df.filter((pl.col("r_hi") <= R * (1.0 + 1e-9)) & pl.col("phi").is_not_nan())
     if df.height == 0:
         raise ValueError("outlet mean phi: no packing snapshots with bins inside R (in the sampling window)")

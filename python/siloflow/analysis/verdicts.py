@@ -31,7 +31,7 @@ itself does not describe the data to their errors.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 
 import numpy as np
 import polars as pl
@@ -65,16 +65,8 @@ class Verdict:
     note: str = ""
 
     def to_dict(self) -> dict[str, object]:
-        return {
-            "claim": self.claim,
-            "paper": self.paper,
-            "ours": self.ours,
-            "holds": self.holds,
-            "deviation": self.deviation,
-            "z": None if not math.isfinite(self.z) else self.z,
-            "test": self.test,
-            "note": self.note,
-        }
+        """The fields by name, ``z`` None where it is not a number."""
+        return {**asdict(self), "z": self.z if math.isfinite(self.z) else None}
 
 
 def compare(value: float, error: float, target: float) -> tuple[bool | None, float]:
