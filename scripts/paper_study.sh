@@ -35,9 +35,14 @@
 #                                              runs side by side of THREADS threads each (default
 #                                              2 and 1, the faster on two cores:
 #                                              benches/workers_vs_threads.sh)
+#   bash scripts/paper_study.sh paper-report DIR
+#                                              publishes the finished paper runs into DIR/runs/,
+#                                              with DIR/runs.parquet, the report (DIR/report/) and
+#                                              the README's tables (DIR/tables.md), from the work
+#                                              tree's installed package
 #   bash scripts/paper_study.sh status         where each run stands
 #
-# Every command but pin and dt-report runs the newest runs/pinned-* build (or
+# Every command but pin, dt-report and paper-report runs the newest runs/pinned-* build (or
 # PINNED=runs/pinned-<short>). fill, dt, dt40 and dt-step take their scenes from that commit
 # where it has them; a scene that came after it (the t_c/40 one), and paper's scenes, are frozen
 # from the work tree on the first call (with the commit they came from). Rerun a command to
@@ -94,6 +99,24 @@ dt_scene() {
         git log -1 --format=%H -- "scenes/$name.toml" > "runs/dt_kn1e8/scenes/$name.commit"
     fi
     echo "$f"
+}
+
+# Copies every complete run's small outputs from the sweep root $1 into $2/runs/ (run.json,
+# scene.toml, task.json, the profiles, flow, packing and crossings tables; paths made relative
+# to the repository), and $1's machines.log. Runs not yet complete are left out.
+publish_runs() {
+    local d dst f
+    for d in "$1"/runs/scene=*/seed=*; do
+        [ -f "$d/run.json" ] || continue
+        python3 -c "import json, sys; sys.exit(0 if json.load(open(sys.argv[1])).get('complete') else 1)" "$d/run.json" || continue
+        dst="$2/${d#"$1"/}"
+        mkdir -p "$dst"
+        for f in run.json scene.toml task.json profiles.parquet flow.parquet packing.parquet crossings.parquet; do
+            [ -f "$d/$f" ] && cp "$d/$f" "$dst/$f"
+        done
+        sed -i "s#$ROOT/##g" "$dst/run.json" "$dst/task.json"
+    done
+    if [ -f "$1/machines.log" ]; then cp "$1/machines.log" "$2/machines.log"; fi
 }
 
 case "${1:-}" in
@@ -174,17 +197,7 @@ dt-report)
     # The analysis runs from the work tree's installed package (pip install .), which may be newer
     # than the pinned build: the runs' own run.json name the commit that simulated them.
     out=${2:?dt-report needs an output directory}
-    for d in runs/dt_kn1e8/runs/scene=*/seed=*; do
-        [ -f "$d/run.json" ] || continue
-        python3 -c "import json, sys; sys.exit(0 if json.load(open(sys.argv[1])).get('complete') else 1)" "$d/run.json" || continue
-        dst="$out/${d#runs/dt_kn1e8/}"
-        mkdir -p "$dst"
-        for f in run.json scene.toml task.json profiles.parquet flow.parquet packing.parquet crossings.parquet; do
-            [ -f "$d/$f" ] && cp "$d/$f" "$dst/$f"
-        done
-        sed -i "s#$ROOT/##g" "$dst/run.json" "$dst/task.json"
-    done
-    [ -f runs/dt_kn1e8/machines.log ] && cp runs/dt_kn1e8/machines.log "$out/machines.log"
+    publish_runs runs/dt_kn1e8 "$out"
     test=${3:-stiff_R06_tc20}
     earlier=()
     res="$out"
@@ -199,6 +212,21 @@ dt-report)
         [ -f "$out/pairs.parquet" ] && earlier=(--ref-from "$out/pairs.parquet")
     fi
     python3 -m siloflow.converge.paired "$out" --ref stiff_R06_dt1e-6 --test "$test" --out "$res" "${earlier[@]}"
+    ;;
+paper-report)
+    # Publishes the paper runs that are complete (all four radii, or a stage's part of them)
+    # into DIR/runs/, indexes them as a sweep root (DIR/runs.parquet: siloflow.sweep.index_runs),
+    # runs the report on DIR (DIR/report/: fits.json, sweep.parquet, verdicts.parquet, the
+    # figures) and prints the README's tables (scripts/readme_tables.py DIR --paper) into
+    # DIR/tables.md. Like dt-report, the analysis runs from the work tree's installed package.
+    out=${2:?paper-report needs an output directory}
+    mkdir -p "$out"
+    publish_runs runs/paper "$out"
+    [ -f runs/paper/scenes/COMMIT ] && cp runs/paper/scenes/COMMIT "$out/SCENES_COMMIT"
+    python3 -c "import sys; from siloflow.sweep import index_runs; print(index_runs(sys.argv[1]).select('scene', 'seed', 'status'))" "$out"
+    python3 -m siloflow.report "$out" > "$out/report.log"
+    python3 scripts/readme_tables.py "$out" --paper > "$out/tables.md"
+    echo "published $(find "$out/runs" -name run.json | wc -l) run(s) into $out; tables in $out/tables.md"
     ;;
 status)
     activate

@@ -3,10 +3,13 @@ README quotes from them can be remade from the files:
 
     python3 scripts/readme_tables.py results/reduced_sweep_seeds
     python3 scripts/readme_tables.py results/converge_R06
+    python3 scripts/readme_tables.py results/paper --paper
 
 Reads ``runs.parquet``, ``report/fits.json``, ``report/ensemble.parquet`` and each run's
 ``runs/<R>_seed<k>/run.json``. Means over seeds are plain means, with the SE of the mean
-s/√n from the spread across seeds.
+s/√n from the spread across seeds. With ``--paper`` (the paper's study, one run per radius and
+seed, ``scripts/paper_study.sh paper-report``), every run is a row with its own quoted SEs, the
+measured and fitted values come from ``report/sweep.parquet``, and the CPU from ``machines.log``.
 """
 
 from __future__ import annotations
@@ -212,27 +215,156 @@ def converge(root: Path) -> list[str]:
     return out
 
 
-def main(root_arg: str) -> None:
-    root = Path(root_arg)
-    if (root / "convergence.parquet").is_file():
-        print("\n".join(converge(root)))
-        return
+def _run_key(path: str) -> tuple[str, int]:
+    """(scene, seed) of a sweep run directory ``.../scene=<stem>/seed=<seed>``."""
+    p = Path(path)
+    return p.parent.name.removeprefix("scene="), int(p.name.removeprefix("seed="))
+
+
+def paper_runs(root: Path) -> pl.DataFrame:
+    """The report's per-run table (``report/sweep.parquet``: measured and fitted v(0), φ(0) with
+    both prisms, the decomposition) with each run's scene and seed, sorted by R and seed."""
+    sw = pl.read_parquet(root / "report" / "sweep.parquet")
+    keys = [_run_key(p) for p in sw["path"].to_list()]
+    return sw.with_columns(
+        pl.Series("scene", [k[0] for k in keys]), pl.Series("seed", [k[1] for k in keys], dtype=pl.Int64)
+    ).sort(["R", "seed"])
+
+
+def cpus(root: Path, command: str = "paper") -> str:
+    """The distinct CPUs that ``machines.log`` records for the commands starting with ``command``
+    (every session that simulated a part of these runs), in the order first seen."""
+    log = root / "machines.log"
+    seen: list[str] = []
+    if log.is_file():
+        for line in log.read_text().splitlines():
+            parts = line.split("\t")
+            if len(parts) == 3 and parts[1].startswith(command):
+                cpu = parts[2].replace('cpu="', "").replace('"', "")
+                cpu = cpu.split(", ")[0] + ", " + ", ".join(x for x in cpu.split(", ")[1:] if not x.endswith("MHz"))
+                if cpu not in seen:
+                    seen.append(cpu)
+    return "; ".join(seen) or "not recorded"
+
+
+def paper_per_run(root: Path, runs: pl.DataFrame) -> list[str]:
+    """The issue's table per radius: one row per run (W and its SE as the run quotes it, v(0)/√(2gR)
+    measured at the centre and fitted by the joint collapse, φ(0) in the innermost bin with the
+    paper's prism and with ours, the transient and how it ended, the sampled time, the flags, the
+    discharge's wall time and particle-steps per second, and the CPU)."""
+    cpu = cpus(root)
+    out = [
+        "| R / r_p | seed | W (kg/s) | v(0)/√(2gR) measured | v(0)/√(2gR) fitted | φ(0), paper's prism | φ(0), ours "
+        "| transient | sampled (s) | flags | wall (h) | particle-steps/s | threads | CPU |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in runs.iter_rows(named=True):
+        doc = run_json_at(root, r["scene"], r["seed"])
+        w0, w1 = doc["sampling_window_s"]
+        s2 = r["sqrt_2gR"]
+        walls = doc["phases"]["wall_time_s"]
+        wall = (walls.get("transient") or 0.0) + (walls.get("sampling") or 0.0)
+        out.append(
+            f"| {r['R_over_d'] * 2:.0f} | {r['seed']} | {pm(r['W'], r['W_se'])} | {pm(r['v0'] / s2, r['v0_se'] / s2)} | "
+            f"{pm(r['v0_fit'] / s2, r['v0_fit_se'] / s2)} | {pm(r['phi0_paper'], r['phi0_paper_se'])} | "
+            f"{pm(r['phi0_centred'], r['phi0_centred_se'])} | {transient_words(doc)} | {w1 - w0:.1f} | {r['flags'] or 'none'} | "
+            f"{wall / 3600:.1f} | {doc['phases']['discharge_particle_steps_per_s']:.3g} | {doc['threads']} | {cpu} |"
+        )
+    return out
+
+
+def paper_decomposition(runs: pl.DataFrame) -> list[str]:
+    """The flux decomposition per run with the run's own SEs (W_paper − W counted = position +
+    weighting + correlation + residual, exactly; the correlation is the term the paper neglects)."""
+    out = [
+        "| R / r_p | seed | W counted (kg/s) | W_paper (kg/s) | W_centred (kg/s) | position | weighting | correlation | residual "
+        "| W_paper − W counted |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in runs.iter_rows(named=True):
+        terms = " | ".join(f"{r[f'dec_{t}']:+.2f} ± {r[f'dec_{t}_se']:.2f}" for t in TERMS)
+        out.append(
+            f"| {r['R_over_d'] * 2:.0f} | {r['seed']} | {pm(r['dec_w_counted'], r['dec_w_counted_se'])} | "
+            f"{pm(r['dec_w_paper'], r['dec_w_paper_se'])} | {pm(r['dec_w_centred'], r['dec_w_centred_se'])} | {terms} | "
+            f"{r['dec_w_paper'] - r['dec_w_counted']:+.2f} |"
+        )
+    return out
+
+
+SEED_QUANTITIES = (("W", "W (kg/s)"), ("v0", "v(0) (m/s)"), ("phi0_paper", "φ(0), paper's prism"), ("phi0_centred", "φ(0), ours"))
+
+
+def seed_agreement(runs: pl.DataFrame) -> list[str]:
+    """For every scene (one radius) with two or more seeds: whether the runs agree within their quoted SEs,
+    χ² = Σ (x_i − x̄)²/SE_i² about the weighted mean x̄, with n − 1 degrees of freedom (for two
+    runs, χ² = z², z = (x_2 − x_1)/√(SE_1² + SE_2²)). χ²/dof well above 1 says the quoted SEs
+    are too small for the run-to-run scatter."""
+    out = [
+        "| scene | R / r_p | quantity | seeds | values | difference (last − first) | z | χ²/dof (dof) |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for _, g in runs.group_by(["scene"], maintain_order=True):
+        if g.height < 2:
+            continue
+        g = g.sort("seed")
+        for col, label in SEED_QUANTITIES:
+            x, se = g[col].to_numpy().astype(float), g[f"{col}_se"].to_numpy().astype(float)
+            w = 1.0 / se**2
+            mean = float((w * x).sum() / w.sum())
+            chi2 = float((w * (x - mean) ** 2).sum())
+            d, sd = x[-1] - x[0], math.hypot(se[-1], se[0])
+            vals = ", ".join(pm(a, b) for a, b in zip(x, se))
+            out.append(
+                f"| {g['scene'][0]} | {float(g['R_over_d'][0]) * 2:.0f} | {label} | {', '.join(str(s) for s in g['seed'])} | {vals} | "
+                f"{pm(d, sd)} | {d / sd:+.2f} | {chi2 / (g.height - 1):.2f} ({g.height - 1}) |"
+            )
+    return out if len(out) > 2 else []
+
+
+def run_json_at(root: Path, scene: str, seed: int) -> dict:
+    """A sweep run's run.json, ``runs/scene=<stem>/seed=<seed>/run.json``."""
+    return json.loads((root / "runs" / f"scene={scene}" / f"seed={seed}" / "run.json").read_text())
+
+
+def paper(root: Path) -> list[tuple[str, list[str]]]:
+    runs = paper_runs(root)
+    doc = json.loads((root / "report" / "fits.json").read_text())
+    return [
+        ("Per radius (each run with its own quoted SEs)", paper_per_run(root, runs)),
+        ("Flux decomposition (kg/s, each run's own SEs)", paper_decomposition(runs)),
+        ("Seeds at the same radius", seed_agreement(runs)),
+        ("Fits", fits(doc)),
+        ("The paper's claims", verdicts(doc)),
+    ]
+
+
+def seeds_tables(root: Path) -> list[tuple[str, list[str]]]:
+    """The tables of a sweep with several seeds per radius (means over seeds)."""
     runs = pl.read_parquet(root / "runs.parquet").filter(pl.col("status") == "finished")
     doc = json.loads((root / "report" / "fits.json").read_text())
-    for title, lines in (
+    return [
         ("Per run", per_run(root, runs)),
         ("Per radius (means over seeds, SE of the mean from their spread)", per_radius(runs)),
         ("Fits", fits(doc)),
         ("W's SE against the spread across seeds", ensemble(root, runs)),
         ("Flux decomposition (means over seeds ± SE of the mean)", decomposition(runs)),
         ("The paper's claims", verdicts(doc)),
-    ):
-        if not lines:
-            continue
-        print(f"### {title}\n")
-        print("\n".join(lines))
-        print()
+    ]
+
+
+def main(root_arg: str, mode: str = "") -> None:
+    root = Path(root_arg)
+    if mode not in ("", "--paper"):
+        sys.exit(f"error: unknown option {mode!r}: allowed --paper")
+    if (root / "convergence.parquet").is_file():
+        print("\n".join(converge(root)))
+        return
+    for title, lines in paper(root) if mode == "--paper" else seeds_tables(root):
+        if lines:
+            print(f"### {title}\n")
+            print("\n".join(lines))
+            print()
 
 
 if __name__ == "__main__":
-    main(sys.argv[1] if len(sys.argv) > 1 else "results/reduced_sweep_seeds")
+    main(sys.argv[1] if len(sys.argv) > 1 else "results/reduced_sweep_seeds", *sys.argv[2:3])

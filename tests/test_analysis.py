@@ -317,8 +317,12 @@ def test_fit_phi0_pulls():
 
 
 def test_fit_phi0_needs_three_radii():
-    with pytest.raises(ValueError, match="at least 3 radii, got 2"):
+    with pytest.raises(ValueError, match="at least 3 distinct radii, got 2"):
         A.fit_phi0([0.1, 0.2], [0.5, 0.55], [0.01, 0.01])
+    # Several seeds at two radii are as many points as three radii, but the three parameters
+    # are not determined by two radii.
+    with pytest.raises(ValueError, match="at least 3 distinct radii, got 2"):
+        A.fit_phi0([0.1, 0.1, 0.2, 0.2], [0.5, 0.51, 0.55, 0.56], [0.01] * 4)
     with pytest.raises(ValueError, match="> 0"):
         A.fit_phi0([0.1, 0.2, 0.3], [0.5, 0.55, 0.56], [0.01, 0.0, 0.01])
 
@@ -389,8 +393,11 @@ def test_fit_beverloo_recovers_C_and_k():
         pulls_k.append((f["k"] - k) / f.err("k"))
     for p in (np.array(pulls_c), np.array(pulls_k)):
         assert abs(p.mean()) < 0.45 and 0.7 < p.std(ddof=1) < 1.35
-    with pytest.raises(ValueError, match="at least 2 radii, got 1"):
+    with pytest.raises(ValueError, match="at least 2 distinct radii, got 1"):
         A.fit_beverloo(R[:1], W[:1], se[:1], RHO, phi_b, G, d)
+    # Two seeds at one radius: two points, one radius; C and k are not both determined.
+    with pytest.raises(ValueError, match="at least 2 distinct radii, got 1"):
+        A.fit_beverloo(np.repeat(R[:1], 2), np.repeat(W[:1], 2), np.repeat(se[:1], 2), RHO, phi_b, G, d)
 
 
 def test_fit_to_dict_is_json_ready():

@@ -81,8 +81,8 @@ def test_report_with_two_runs_skips_the_phi0_fit(tmp_path, capsys):
     res = report.report(dirs, tmp_path / "png")
     printed = capsys.readouterr().out
     assert res["fits"]["phi0_of_R"] is None and res["fits"]["w_eq3"] is None
-    assert "3 radii, got 2" in res["skipped"]["phi0_of_R"]
-    assert "skipped phi0_of_R" in printed and "3 radii, got 2" in printed
+    assert "3 distinct radii, got 2" in res["skipped"]["phi0_of_R"]
+    assert "skipped phi0_of_R" in printed and "3 distinct radii, got 2" in printed
     assert res["fits"]["beverloo"] is not None  # two parameters, two radii
     for name in ("fig2.png", "fig3.png", "w_of_R.png"):
         assert_png(tmp_path / "png" / name)
@@ -94,7 +94,7 @@ def test_report_with_one_run(tmp_path, capsys):
     d = make_run(tmp_path / "R07", 7 * R_P)
     res = report.report([d], tmp_path / "png")
     assert set(res["skipped"]) == {"phi0_of_R", "w_eq3", "beverloo", "v0_power_law", "w_over_phi0_power_law"}
-    assert "at least 2 radii, got 1" in res["skipped"]["beverloo"]
+    assert "at least 2 distinct radii, got 1" in res["skipped"]["beverloo"]
     assert "at least 2 distinct radii, got 1" in res["skipped"]["v0_power_law"]
     undecided = {v["claim"] for v in res["verdicts"] if v["holds"] is None}
     assert undecided == {"v(0) grows as sqrt(R)", "phi(0) saturates with R", "W grows as R^(5/2) once phi(0)(R) is factored out"}

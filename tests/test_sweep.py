@@ -243,3 +243,66 @@ def test_scenes_that_differ_in_the_discharge_dt_share_a_fill_with_its_own_steps(
     a, b = (pq.read_table(tmp_path / d / "settled.parquet") for d in ("a", "b"))
     assert a.num_rows == micro_silo.scene["particles"]["count"]
     assert a.equals(b)
+
+
+def _readme_tables():
+    """scripts/readme_tables.py, the script that prints the README's tables, as a module."""
+    import importlib.util
+
+    path = Path(__file__).resolve().parents[1] / "scripts" / "readme_tables.py"
+    spec = importlib.util.spec_from_file_location("readme_tables", path)
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_index_runs_rebuilds_runs_parquet_from_the_run_directories(swept, tmp_path):
+    """A copy of the sweep's run directories without runs.parquet (a sweep still running, or a
+    published part of one) indexed anew: the same rows for the finished runs, a run not yet
+    complete left out, a folder that is not a seed refused by name; the report and the paper's
+    tables read the copy as a sweep root."""
+    from siloflow.sweep import index_runs
+
+    root, df = swept
+    copy = tmp_path / "copy"
+    shutil.copytree(root / "runs", copy / "runs")
+    # A run that has started but not finished: a task file and no run.json.
+    (copy / "runs" / "scene=micro" / "seed=7").mkdir()
+    (copy / "runs" / "scene=micro" / "seed=7" / "task.json").write_text("{}")
+    idx = index_runs(copy)
+    assert (copy / "runs.parquet").is_file()
+    done = df.filter(pl.col("status") == "finished")
+    assert idx.select("scene", "seed", "status").rows() == done.select("scene", "seed", "status").rows()
+    assert idx["skipped"].all()
+    same = [c for c in an.SWEEP_SCHEMA if c != "path"] + ["wall_time_s", "particle_steps_per_s"]
+    assert idx.select(same).equals(done.select(same))
+    assert [Path(p).relative_to(copy) for p in idx["path"]] == [Path(p).relative_to(root) for p in done["path"]]
+    # The report of the indexed copy has the sweep's ensemble table.
+    res = report([copy], tmp_path / "png", stream=io.StringIO())
+    assert res["w_errors"] == "ensemble"
+    # The paper's tables: a row per run with its own W ± SE, and the seeds of each scene
+    # compared by chi^2 about their weighted mean.
+    rt = _readme_tables()
+    (copy / "report").mkdir()
+    for f in ("sweep.parquet", "fits.json"):
+        shutil.copy(tmp_path / "png" / f, copy / "report" / f)
+    runs = rt.paper_runs(copy)
+    rows = rt.paper_per_run(copy, runs)[2:]
+    assert len(rows) == done.height
+    for line, r in zip(rows, runs.iter_rows(named=True)):
+        assert line.split(" | ")[2] == rt.pm(r["W"], r["W_se"])
+    agree = rt.seed_agreement(runs)[2:]
+    assert len(agree) == 2 * len(rt.SEED_QUANTITIES)
+    for scene in ("micro", "wider"):
+        g = runs.filter(pl.col("scene") == scene)
+        x, se = g["W"].to_numpy(), g["W_se"].to_numpy()
+        z = (x[1] - x[0]) / np.hypot(se[0], se[1])
+        line = next(a for a in agree if a.startswith(f"| {scene} |") and "W (kg/s)" in a)
+        assert f"| {z:+.2f} | {z**2:.2f} (1) |" in line
+    # Refused: a run folder whose name is not a seed.
+    bad = copy / "runs" / "scene=micro" / "seed=x"
+    bad.mkdir()
+    shutil.copy(copy / "runs" / "scene=micro" / "seed=1" / "run.json", bad / "run.json")
+    with pytest.raises(ValueError, match="seed=x is not a seed"):
+        index_runs(copy)

@@ -49,7 +49,7 @@ from ._typing import PathLike
 from .atomic import copy_file, write_text
 from .silo import Run, Settled, Silo
 
-__all__ = ["sweep", "main", "TABLES", "KILL_ENV"]
+__all__ = ["sweep", "index_runs", "main", "TABLES", "KILL_ENV"]
 
 #: The tables published as Hive-partitioned datasets under the sweep root.
 TABLES = ("crossings", "flow", "profiles", "packing")
@@ -466,6 +466,51 @@ def sweep(
         print(f"siloflow sweep: {ok} of {df.height} run(s) finished ({sk} skipped as done before); {root / 'runs.parquet'}")
         for row in df.filter(pl.col("status") != "finished").iter_rows(named=True):
             print(f"  failed: scene={row['scene']} seed={row['seed']}: {row['reason']}")
+    return df
+
+
+def index_runs(root: PathLike) -> pl.DataFrame:
+    """Writes ``ROOT/runs.parquet`` anew from the run directories under ``ROOT/runs/`` and returns
+    it: one row per ``runs/scene=<stem>/seed=<seed>/`` whose ``run.json`` says complete (its
+    status "finished" or "failed" as the run ended), ``skipped`` true, the columns of a sweep's
+    own table (:func:`runs_frame`). Directories of runs not yet complete are left out.
+
+    This is the table of a sweep root whose sweep has not ended (its runs.parquet is written
+    when every task is done), or of a published copy of some of its run directories: the report
+    (``siloflow report ROOT``) reads either as a sweep root. A directory whose name does not
+    parse, or whose run.json is unreadable, raises ValueError naming it."""
+    rootp = Path(root)
+    base = rootp / "runs"
+    if not base.is_dir():
+        raise ValueError(f"{rootp}: no runs/ folder to index")
+    results = []
+    for d in sorted(base.glob("scene=*/seed=*")):
+        if not (d / "run.json").is_file():
+            continue
+        stem, seed_text = d.parent.name.removeprefix("scene="), d.name.removeprefix("seed=")
+        if not seed_text.isdigit():
+            raise ValueError(f"{d}: the folder name seed={seed_text} is not a seed (allowed 0 <= seed <= {MAX_SEED})")
+        try:
+            run = Run(d)
+        except (ValueError, OSError) as e:
+            raise ValueError(f"{d}: unreadable run.json ({e})") from e
+        if not run.complete:
+            continue
+        ok = run.summary.finished
+        results.append(
+            {
+                "task": {"stem": stem},
+                "seed": int(seed_text),
+                "status": "finished" if ok else "failed",
+                "reason": None if ok else run.summary.status_sentence,
+                "run_dir": str(d),
+                "skipped": True,
+            }
+        )
+    df = runs_frame(results)
+    from .report import write_units_table
+
+    write_units_table(df, rootp / "runs.parquet")
     return df
 
 

@@ -117,14 +117,16 @@ def phi0_model(R: ArrayLike | float, phi_inf: float, alpha: float, beta: float) 
 def fit_phi0(R: ArrayLike, phi0: ArrayLike, phi0_se: ArrayLike) -> Fit:
     """Fit φ(0)(R) = φ∞ (1 − α e^(−R/β)) (paper Eq. 2) for φ∞, α, β (β in metres).
 
-    Needs at least 3 radii. The start is found by variable projection: for β on a logarithmic grid
+    Needs at least 3 distinct radii (several runs at one radius do not determine the shape). The
+    start is found by variable projection: for β on a logarithmic grid
     the model is linear in (φ∞, φ∞ α), which is solved exactly; the best β starts the full fit.
     """
     R_, y, s = _arr(R, "R"), _arr(phi0, "phi0"), _arr(phi0_se, "phi0_se")
     _same_len(R=R_, phi0=y, phi0_se=s)
     text = "phi(0) = phi_inf (1 - alpha exp(-R/beta))"
-    if y.size < 3:
-        raise ValueError(f"phi(0)(R) fit: fitting 3 parameters (phi_inf, alpha, beta) needs at least 3 radii, got {y.size}")
+    if np.unique(R_).size < 3:
+        n_R = np.unique(R_).size
+        raise ValueError(f"phi(0)(R) fit: fitting 3 parameters (phi_inf, alpha, beta) needs at least 3 distinct radii, got {n_R}")
     if np.any(~np.isfinite(s)) or np.any(s <= 0):
         raise ValueError("phi(0)(R) fit: standard errors must be finite and > 0")
     w = 1.0 / s**2
@@ -274,15 +276,15 @@ def fit_beverloo(
     """Fit Beverloo's law W = C ρ φ_b √g (2R − k d)^(5/2) for C and k (d the particle diameter;
     φ_b the bulk volume fraction, the paper's φ_bulk = 0.64 by default in :func:`analyze`).
 
-    Needs at least 2 radii; k is bounded so that 2R − k d > 0 at every R. The start is a grid over
+    Needs at least 2 distinct radii; k is bounded so that 2R − k d > 0 at every R. The start is a grid over
     k with C solved linearly at each k.
     """
     R_, w, s = _w_inputs(R, W, W_se, rho, g)
     if d <= 0 or phi_b <= 0:
         raise ValueError(f"d and phi_b must be > 0, got d = {d}, phi_b = {phi_b}")
     text = "W = C rho phi_b sqrt(g) (2R - k d)^(5/2)"
-    if w.size < 2:
-        raise ValueError(f"Beverloo fit: fitting 2 parameters (C, k) needs at least 2 radii, got {w.size}")
+    if np.unique(R_).size < 2:
+        raise ValueError(f"Beverloo fit: fitting 2 parameters (C, k) needs at least 2 distinct radii, got {np.unique(R_).size}")
     k_max = float(np.min(2.0 * R_) / d) * (1.0 - 1e-6)
     best = (math.inf, 1.0, 0.0)
     for k in np.linspace(min(-5.0, k_max - 10.0), k_max * (1 - 1e-3), 600):
