@@ -182,7 +182,8 @@ def test_collapse_velocity_recovers_nu_and_v0_from_crossings():
         assert abs(v0 - math.sqrt(2 * G * R)) < 4 * se
     assert 0.5 < fit.chi2_dof < 1.6
     col = fit.tables["collapsed"]
-    assert set(col.columns) == {"R", "r_over_R", "v_over_v0", "err", "used"}
+    assert set(col.columns) == {"profile", "R", "r_over_R", "v_over_v0", "err", "used"}
+    assert col["profile"].unique().sort().to_list() == list(range(per_r.height))
     used = col.filter(pl.col("used"))
     assert used.height == fit.n
     assert used["r_over_R"].max() < 1.0

@@ -58,11 +58,25 @@ def _save(fig: Figure, path: str | Path) -> Path:
     return p
 
 
-def _colors(n: int) -> list[Any]:
+def _colors(radii: Sequence[float]) -> list[Any]:
+    """One colour per run, the same for runs at the same radius (seeds), ordered by R."""
     from matplotlib import colormaps
 
     cmap = colormaps["viridis"]
-    return [cmap(x) for x in (np.linspace(0.0, 0.85, n) if n > 1 else [0.3])]
+    distinct = sorted(set(radii))
+    n = len(distinct)
+    shade = dict(zip(distinct, np.linspace(0.0, 0.85, n) if n > 1 else [0.3]))
+    return [cmap(shade[R]) for R in radii]
+
+
+def _first_at_radius(radii: Sequence[float]) -> list[bool]:
+    """Whether each run is the first at its radius: only that one gets a legend entry."""
+    seen: set[float] = set()
+    out = []
+    for R in radii:
+        out.append(R not in seen)
+        seen.add(R)
+    return out
 
 
 def _r_label(R: float, d: float) -> str:
@@ -99,14 +113,15 @@ def fig2(runs: RunsLike, path: str | Path) -> Path:
     √(2gR) with the line v(0) = √(2gR) and its ±10 % band."""
     a = as_analysis(runs)
     fig, (ax1, ax2) = _new(2)
-    cols = _colors(len(a.v_profiles))
+    radii = [p.R for p in a.v_profiles]
+    cols = _colors(radii)
     vc = a.v_collapse
-    for prof, c in zip(a.v_profiles, cols):
+    for prof, c, first in zip(a.v_profiles, cols, _first_at_radius(radii)):
         R, df = prof.R, prof.table
         ok = np.isfinite(df["v"].to_numpy())
         r = df["r_mean"].to_numpy()[ok] if "r_mean" in df.columns else df["r_mid"].to_numpy()[ok]
         ax1.errorbar(r, df["v"].to_numpy()[ok], yerr=np.nan_to_num(df["v_se"].to_numpy()[ok]),
-                     fmt="o", ms=4, capsize=2, color=c, label=_r_label(R, a.d))
+                     fmt="o", ms=4, capsize=2, color=c, label=_r_label(R, a.d) if first else None)
     if vc is not None:
         per_r = vc.tables["per_R"]
         for (R, v0), c in zip(zip(per_r["R"], per_r["v0"]), cols):
@@ -122,8 +137,8 @@ def fig2(runs: RunsLike, path: str | Path) -> Path:
     x = np.linspace(0.0, 1.0, 400)
     if vc is not None:
         col = vc.tables["collapsed"]
-        for R, c in zip(vc.tables["per_R"]["R"], cols):
-            sub = col.filter(col["R"] == R)
+        for j, c in enumerate(cols):
+            sub = col.filter(col["profile"] == j)
             used = sub["used"].to_numpy()
             xs, ys, es = (sub[k].to_numpy() for k in ("r_over_R", "v_over_v0", "err"))
             ax2.errorbar(xs[used], ys[used], yerr=es[used], fmt="o", ms=4, capsize=2, color=c)
@@ -170,14 +185,15 @@ def fig3(runs: RunsLike, path: str | Path) -> Path:
     φ∞ (1 − α e^(−R/β)) when it could be done."""
     a = as_analysis(runs)
     fig, (ax1, ax2) = _new(2)
-    cols = _colors(len(a.phi_profiles))
+    radii = [p.R for p in a.phi_profiles]
+    cols = _colors(radii)
     pc = a.phi_collapse
-    for prof, c in zip(a.phi_profiles, cols):
+    for prof, c, first in zip(a.phi_profiles, cols, _first_at_radius(radii)):
         R, df = prof.R, prof.table
         ok = np.isfinite(df["phi"].to_numpy())
         ax1.errorbar(df["r_mid"].to_numpy()[ok], df["phi"].to_numpy()[ok],
                      yerr=np.nan_to_num(df["phi_se"].to_numpy()[ok]), fmt="s", ms=4, capsize=2,
-                     color=c, label=_r_label(R, a.d))
+                     color=c, label=_r_label(R, a.d) if first else None)
     ax1.set_xlabel("r (m)")
     ax1.set_ylabel("φ(r)")
     ax1.set_xlim(left=0.0)
@@ -188,8 +204,8 @@ def fig3(runs: RunsLike, path: str | Path) -> Path:
     x = np.linspace(0.0, 1.0, 400)
     if pc is not None:
         col = pc.tables["collapsed"]
-        for R, c in zip(pc.tables["per_R"]["R"], cols):
-            sub = col.filter(col["R"] == R)
+        for j, c in enumerate(cols):
+            sub = col.filter(col["profile"] == j)
             used = sub["used"].to_numpy()
             xs, ys, es = (sub[k].to_numpy() for k in ("r_over_R", "phi_over_phi0", "err"))
             ax2.errorbar(xs[used], ys[used], yerr=es[used], fmt="s", ms=4, capsize=2, color=c)

@@ -287,6 +287,7 @@ def _collapse(
         rows.append(
             pl.DataFrame(
                 {
+                    "profile": pl.Series(np.full(yy.size, j), dtype=pl.UInt32),
                     "R": np.full(yy.size, p.R),
                     "r_over_R": p.x_plot,
                     f"{label}_over_{z}": yy / popt[j],
@@ -332,8 +333,9 @@ def collapse_velocity(
     out.
 
     Returns a :class:`Fit` with params ``nu``; tables ``per_R`` (R, v0, v0_se from the joint fit,
-    nu_v_R ± nu_v_R_se from each profile fitted alone, bins_used, chi2) and ``collapsed`` (R,
-    r_over_R, v_over_v0, err = v_se/v(0), used). The errors on v/v(0) leave out the error of v(0),
+    nu_v_R ± nu_v_R_se from each profile fitted alone, bins_used, chi2; one row per profile, in
+    the order given) and ``collapsed`` (profile, the row of ``per_R`` it belongs to; R, r_over_R,
+    v_over_v0, err = v_se/v(0), used). The errors on v/v(0) leave out the error of v(0),
     which is common to a whole profile. The errors in ``per_R`` (v0_se, nu_v_R_se) are unscaled,
     from the profiles' standard errors alone: they are the inputs of the v(0) = c √(2gR) fit, whose
     own χ² tests them; the quoted error of ν (``errors``) is scaled by the collapse's √(χ²/dof)
@@ -359,7 +361,7 @@ def collapse_packing(
     scaling fails very close to the border; ``r_max_over_R`` < 1 leaves those bins out.
 
     Returns a :class:`Fit` with params ``nu``; tables ``per_R`` (R, phi0, phi0_se, nu_phi_R,
-    nu_phi_R_se, bins_used, chi2) and ``collapsed`` (R, r_over_R, phi_over_phi0, err, used). As
+    nu_phi_R_se, bins_used, chi2) and ``collapsed`` (profile, R, r_over_R, phi_over_phi0, err, used). As
     for :func:`collapse_velocity`, the errors in ``per_R`` are unscaled (the inputs of the
     φ(0)(R) fit) and the quoted error of ν is scaled by √(χ²/dof).
     """
