@@ -212,6 +212,11 @@ dt-report)
         [ -f "$out/pairs.parquet" ] && earlier=(--ref-from "$out/pairs.parquet")
     fi
     python3 -m siloflow.converge.paired "$out" --ref stiff_R06_dt1e-6 --test "$test" --out "$res" "${earlier[@]}"
+    # Every published run as one sweep root, reported: its report's se_calibration tests each
+    # quoted SE (W, v(0), phi(0), the profile bins) against the scatter across seeds.
+    python3 -c "import sys; from siloflow.sweep import index_runs; index_runs(sys.argv[1])" "$out"
+    mkdir -p "$out/report"
+    python3 -m siloflow.report "$out" > "$out/report/summary.txt"
     ;;
 paper-report)
     # Publishes the paper runs that are complete (all four radii, or a stage's part of them)

@@ -146,6 +146,38 @@ def verdicts(doc: dict) -> list[str]:
     return out
 
 
+SE_LABELS = {
+    "W": "W",
+    "v0": "v(0)",
+    "phi0": "φ(0), the scene's prism",
+    "phi0_paper": "φ(0), paper's prism",
+    "phi0_centred": "φ(0), ours (centred)",
+    "v(r)": "v(r), every bin",
+    "phi(r)": "φ(r), every bin",
+    "phi_paper(r)": "φ(r), paper's prism, every bin",
+    "phi_centred(r)": "φ(r), ours, every bin",
+}
+
+
+def se_calibration(doc: dict) -> list[str]:
+    """The report's test of the quoted SEs against the scatter across seeds (fits.json
+    ``se_calibration``; empty for a report without seed ensembles)."""
+    rows = doc.get("se_calibration") or []
+    if not rows:
+        return []
+    out = [
+        "| quantity | SE scale √(χ²/dof) | 95 % interval | χ²/dof (dof) | p | values (scenes) |",
+        "|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        p = r["p_value"]
+        out.append(
+            f"| {SE_LABELS.get(r['quantity'], r['quantity'])} | {r['se_scale']:.2f} | {r['se_scale_lo']:.2f} to {r['se_scale_hi']:.2f} | "
+            f"{r['chi2_dof']:.2f} ({r['dof']}) | {p:.2g} | {r['values']} ({r['groups']}) |"
+        )
+    return out
+
+
 def flagged_runs(g: pl.DataFrame) -> str:
     """The runs of a group that carry steadiness flags, as "seeds 3, 4 of 4" (or "none of 4")."""
     seeds = [str(r["seed"]) for r in g.sort("seed").iter_rows(named=True) if r["flagged"]]
@@ -333,6 +365,7 @@ def paper(root: Path) -> list[tuple[str, list[str]]]:
         ("Per radius (each run with its own quoted SEs)", paper_per_run(root, runs)),
         ("Flux decomposition (kg/s, each run's own SEs)", paper_decomposition(runs)),
         ("Seeds at the same radius", seed_agreement(runs)),
+        ("Quoted SEs against the scatter across seeds", se_calibration(doc)),
         ("Fits", fits(doc)),
         ("The paper's claims", verdicts(doc)),
     ]
@@ -347,6 +380,7 @@ def seeds_tables(root: Path) -> list[tuple[str, list[str]]]:
         ("Per radius (means over seeds, SE of the mean from their spread)", per_radius(runs)),
         ("Fits", fits(doc)),
         ("W's SE against the spread across seeds", ensemble(root, runs)),
+        ("Quoted SEs against the scatter across seeds", se_calibration(doc)),
         ("Flux decomposition (means over seeds ± SE of the mean)", decomposition(runs)),
         ("The paper's claims", verdicts(doc)),
     ]

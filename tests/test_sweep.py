@@ -174,6 +174,19 @@ def test_the_report_of_a_sweep_gives_the_ensemble_se(swept, tmp_path):
         assert e["seed_sd_over_blocking_se"] == pytest.approx(sd / se.mean(), rel=1e-12)
     assert pl.read_parquet(tmp_path / "png" / "ensemble.parquet").height == 2
     assert "W across seeds" in res["summary"]
+    # Every quoted SE against the scatter: for W, two seeds per scene give chi^2 = z^2 of their
+    # difference, one degree of freedom per scene.
+    cal = {r["quantity"]: r for r in res["se_calibration"]}
+    z2 = 0.0
+    for scene in ("micro", "wider"):
+        rows = df.filter(pl.col("scene") == scene)
+        w, se = rows["W"].to_numpy(), rows["W_se"].to_numpy()
+        z2 += (w[1] - w[0]) ** 2 / (se[0] ** 2 + se[1] ** 2)
+    assert (cal["W"]["dof"], cal["W"]["groups"]) == (2, 2)
+    assert cal["W"]["chi2"] == pytest.approx(z2, rel=1e-12)
+    assert {"v0", "phi0", "v(r)", "phi(r)"} <= set(cal)
+    assert pl.read_parquet(tmp_path / "png" / "se_calibration.parquet").height == len(cal)
+    assert "quoted SEs against the scatter across seeds" in res["summary"]
     # The command with the sweep root alone writes ROOT/report.
     copy = tmp_path / "root"
     shutil.copytree(root, copy)

@@ -107,6 +107,17 @@ SWEEP_UNITS = {
     "W_mean_se": "kg/s",
     "W_blocking_se": "kg/s",
     "seed_sd_over_blocking_se": "1",
+    # The quoted SEs against the scatter across seeds (se_calibration.parquet).
+    "quantity": "",
+    "groups": "1",
+    "values": "1",
+    "dof": "1",
+    "chi2": "1",
+    "chi2_dof": "1",
+    "p_value": "1",
+    "se_scale": "1",
+    "se_scale_lo": "1",
+    "se_scale_hi": "1",
 }
 
 _FIT_KEYS = an.FIT_NAMES
@@ -275,6 +286,17 @@ def summary_text(a: an.Analysis, verdicts: Sequence[an.Verdict] | None = None) -
                 f"    {r['scene']} (R = {r['R']:.4g} m, {r['n_seeds']} seeds): W = {r['W_mean']:.4g} ± "
                 f"{r['W_mean_se']:.2g} kg/s; one run's SE from the spread {r['W_seed_sd']:.3g} kg/s, "
                 f"mean blocking SE {r['W_blocking_se']:.3g} kg/s, ratio {r['seed_sd_over_blocking_se']:.3g}"
+            )
+    if a.se_calibration is not None:
+        lines.append(
+            "  quoted SEs against the scatter across seeds (chi2 about each scene's weighted mean; "
+            "scale = sqrt(chi2/dof), > 1: the SEs are too small):"
+        )
+        for r in a.se_calibration.iter_rows(named=True):
+            lines.append(
+                f"    {r['quantity']}: scale {r['se_scale']:.2f} (95 %: {r['se_scale_lo']:.2f} to {r['se_scale_hi']:.2f}), "
+                f"chi2/dof = {r['chi2_dof']:.2f} ({r['dof']} dof, {r['values']} values in {r['groups']} scene(s)), "
+                f"{_p_text(r['p_value'])}"
             )
     lines.extend(v0_lines(a))
     lines.extend(steadiness_lines(a))
@@ -448,6 +470,10 @@ def report(
         ens_path = out / "ensemble.parquet"
         write_units_table(a.ensemble, ens_path)
         files["ensemble"] = str(ens_path)
+    if a.se_calibration is not None:
+        cal_path = out / "se_calibration.parquet"
+        write_units_table(a.se_calibration, cal_path)
+        files["se_calibration"] = str(cal_path)
     doc: dict[str, Any] = {
         "runs": [{"path": str(r.out), "R": r.R} for r in a.runs],
         "constants": {"rho": a.rho, "g": a.g, "d": a.d, "phi_b": a.phi_b},
@@ -463,6 +489,8 @@ def report(
     }
     if a.ensemble is not None:
         doc["ensemble"] = [{k: an.json_num(v) for k, v in r.items()} for r in a.ensemble.iter_rows(named=True)]
+    if a.se_calibration is not None:
+        doc["se_calibration"] = [{k: an.json_num(v) for k, v in r.items()} for r in a.se_calibration.iter_rows(named=True)]
     fits_path = out / "fits.json"
     write_text(fits_path, json.dumps(doc, indent=2, allow_nan=False) + "\n")
     files["fits"] = str(fits_path)

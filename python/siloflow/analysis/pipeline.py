@@ -237,6 +237,9 @@ class Analysis:
     #: Which W errors the W(R) fits used: "blocking" (each run's) or "ensemble" (the spread
     #: across seeds of the run's scene, where it has several).
     w_errors: str = "blocking"
+    #: Several seeds per scene: every quoted SE (W, v(0), φ(0), the profile bins) against the
+    #: scatter across seeds (:func:`siloflow.ensemble.se_calibration`), else None.
+    se_calibration: pl.DataFrame | None = field(default=None, repr=False)
 
     def fits(self) -> dict[str, Fit]:
         """The fits that were done, by name."""
@@ -354,6 +357,13 @@ def analyze(
             pl.Series(f"phi0_{prism}", [p[prism].value for p in prisms], dtype=pl.Float64),
             pl.Series(f"phi0_{prism}_se", [p[prism].se for p in prisms], dtype=pl.Float64),
         ]
+    se_cal = None
+    if groups is not None:
+        from siloflow.ensemble import se_calibration
+
+        se_cal = se_calibration(_se_samples(runs, groups, sweep, prisms))
+        if se_cal.height == 0:
+            se_cal = None
     sweep = sweep.with_columns(extra_cols)
     return Analysis(
         runs=list(runs),
@@ -377,4 +387,44 @@ def analyze(
         skipped=skipped,
         ensemble=ens,
         w_errors=w_errors,
+        se_calibration=se_cal,
+    )
+
+
+#: The profile columns of :func:`_se_samples`: quantity, ``profiles.parquet``'s mean and SE.
+_SE_PROFILE_COLUMNS = (
+    ("v(r)", "v_mean", "v_se"),
+    ("phi(r)", "phi_mean", "phi_se"),
+    ("phi_paper(r)", "phi_paper_mean", "phi_paper_se"),
+    ("phi_centred(r)", "phi_centred_mean", "phi_centred_se"),
+)
+
+
+def _se_samples(runs: Sequence[Run], groups: Sequence[str], sweep: pl.DataFrame, prisms: Sequence[dict[str, Estimate]]) -> pl.DataFrame:
+    """The input of :func:`siloflow.ensemble.se_calibration`: every run's W (its own blocking SE),
+    v(0), φ(0), φ(0) with each prism, and the bins of its ``profiles.parquet`` (where it has one)."""
+    q, grp, item, val, se = [], [], [], [], []
+
+    def add(quantity: str, group: str, i: int, v: Any, e: Any) -> None:
+        q.append(quantity)
+        grp.append(group)
+        item.append(i)
+        val.append(math.nan if v is None else float(v))
+        se.append(math.nan if e is None else float(e))
+
+    for k, (run, group) in enumerate(zip(runs, groups)):
+        row = sweep.row(k, named=True)
+        for name in ("W", "v0", "phi0"):
+            add(name, group, 0, row[name], row[f"{name}_se"])
+        for prism in ("paper", "centred"):
+            add(f"phi0_{prism}", group, 0, prisms[k][prism].value, prisms[k][prism].se)
+        if run.has("profiles"):
+            prof = run.frame("profiles").sort("bin")
+            for name, m, e in _SE_PROFILE_COLUMNS:
+                if m in prof.columns and e in prof.columns:
+                    for b, v, s_ in zip(prof["bin"].to_list(), prof[m].to_list(), prof[e].to_list()):
+                        add(name, group, int(b), v, s_)
+    return pl.DataFrame(
+        {"quantity": q, "group": grp, "item": item, "value": val, "se": se},
+        schema={"quantity": pl.String, "group": pl.String, "item": pl.Int64, "value": pl.Float64, "se": pl.Float64},
     )
