@@ -35,6 +35,10 @@
 #                                              runs side by side of THREADS threads each (default
 #                                              2 and 1, the faster on two cores:
 #                                              benches/workers_vs_threads.sh)
+#   bash scripts/paper_study.sh paper-seed SEED R...
+#                                              item 4's stages: seed SEED at radii R (05 07 09 11
+#                                              13 15; 05 and 15 frozen from the work tree on first
+#                                              use), one sweep into runs/paper with its own fill
 #   bash scripts/paper_study.sh paper-report DIR
 #                                              publishes the finished paper runs into DIR/runs/,
 #                                              with DIR/runs.parquet, the report (DIR/report/) and
@@ -185,8 +189,35 @@ paper)
         fi
     fi
     log_machine runs/paper
-    siloflow sweep runs/paper/scenes/paper_R*.toml --out runs/paper --seed-list 1 \
+    paper_scenes=()
+    for r in 07 09 11 13; do paper_scenes+=("runs/paper/scenes/paper_R$r$suffix.toml"); done
+    siloflow sweep "${paper_scenes[@]}" --out runs/paper --seed-list 1 \
         --workers "$workers" --threads-per-worker "$threads"
+    ;;
+paper-seed)
+    # Item 4's stages: seed SEED at the radii given (05 07 09 11 13 15), as one sweep into
+    # runs/paper (its own fill for a new seed, shared by its radii; a finished run is skipped). A
+    # radius whose scene is not frozen yet (05 and 15) is frozen from the work tree, with the
+    # commit it came from (runs/paper/scenes/paper_R<r>.commit). At the time step `paper` chose.
+    seed=${2:?paper-seed needs a seed and radii, e.g. paper-seed 2 13}
+    shift 2
+    [ $# -gt 0 ] || { echo "paper-seed needs radii (05 07 09 11 13 15)" >&2; exit 2; }
+    [ -e runs/paper/scenes/COMMIT ] || { echo "run 'paper STEP' first: it freezes the time step's scenes" >&2; exit 2; }
+    activate
+    suffix=$(ls runs/paper/scenes/paper_R09*.toml | sed 's#.*/paper_R09##; s#\.toml$##')
+    scenes=()
+    for r in "$@"; do
+        f="runs/paper/scenes/paper_R$r$suffix.toml"
+        if [ ! -f "$f" ]; then
+            [ -f "scenes/paper_R$r$suffix.toml" ] || { echo "no scene scenes/paper_R$r$suffix.toml" >&2; exit 2; }
+            cp "scenes/paper_R$r$suffix.toml" "$f"
+            git log -1 --format=%H -- "scenes/paper_R$r$suffix.toml" > "runs/paper/scenes/paper_R$r$suffix.commit"
+        fi
+        scenes+=("$f")
+    done
+    workers=$(( $# < 2 ? $# : 2 ))
+    log_machine runs/paper
+    siloflow sweep "${scenes[@]}" --out runs/paper --seed-list "$seed" --workers "$workers" --threads-per-worker 1
     ;;
 dt-report)
     # Publishes every finished run's small outputs into DIR/runs/ (run.json, scene.toml, task.json,
