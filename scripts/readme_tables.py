@@ -105,17 +105,33 @@ FIT_ROWS = [
 ]
 
 
-def fits(doc: dict) -> list[str]:
+def _fit_value(doc: dict | None, key: str, par: str) -> str:
+    """A fit's parameter ± quoted error in another report (``""`` where it has none)."""
+    if doc is None:
+        return ""
+    if key not in (doc.get("fits") or {}):
+        return "n/a (its report predates this fit)"
+    f = doc["fits"][key]
+    if f is None:
+        return "skipped"
+    return pm(f["params"][par], f["errors"][par])
+
+
+def fits(doc: dict, beside: dict | None = None, beside_name: str = "") -> list[str]:
+    """The fits of a report; with ``beside``, another report's values (the reduced sweep's for the
+    paper's study) in a last column."""
+    extra = f" {beside_name} |" if beside is not None else ""
     out = [
-        "| fit | value ± quoted error | unscaled error | χ²/dof (dof) | error scale √(χ²/dof) | p | paper |",
-        "|---|---|---|---|---|---|---|",
+        "| fit | value ± quoted error | unscaled error | χ²/dof (dof) | error scale √(χ²/dof) | p | paper |" + extra,
+        "|---|---|---|---|---|---|---|" + ("---|" if beside is not None else ""),
     ]
     for key, par, label, paper in FIT_ROWS:
         if key not in doc["fits"]:  # a report from before this fit existed
             continue
         f = doc["fits"].get(key)
+        other = f" {_fit_value(beside, key, par)} |" if beside is not None else ""
         if f is None:
-            out.append(f"| {label} | skipped | | | | | {paper} |")
+            out.append(f"| {label} | skipped | | | | | {paper} |" + other)
             continue
         v, e, eu = f["params"][par], f["errors"][par], f["errors_unscaled"][par]
         p = f["p_value"]
@@ -123,12 +139,14 @@ def fits(doc: dict) -> list[str]:
         if f.get("model_rejected"):
             ptxt += " (model rejected)"
         chi = "n/a" if f["chi2_dof"] is None else f"{f['chi2_dof']:.2f} ({f['dof']})"
-        out.append(f"| {label} | {pm(v, e)} | {eu:.2g} | {chi} | {f['error_scale']:.2f} | {ptxt} | {paper} |")
+        out.append(f"| {label} | {pm(v, e)} | {eu:.2g} | {chi} | {f['error_scale']:.2f} | {ptxt} | {paper} |" + other)
     c = doc["fits"].get("eq3_constant_from_profiles")
     if c is not None:
+        oc = None if beside is None else (beside.get("fits") or {}).get("eq3_constant_from_profiles")
+        other = "" if beside is None else (f" {pm(oc['value'], oc['error'])} |" if oc else " |")
         out.append(
             f"| C predicted by the profiles, π√2 c/(1 + 1/ν_v + 1/ν_φ) | {pm(c['value'], c['error'])} | | | | "
-            f"| {doc['paper']['eq3_constant']:.3f} (the paper's shapes, c = 1) |"
+            f"| {doc['paper']['eq3_constant']:.3f} (the paper's shapes, c = 1) |" + other
         )
     return out
 
@@ -358,15 +376,21 @@ def run_json_at(root: Path, scene: str, seed: int) -> dict:
     return json.loads((root / "runs" / f"scene={scene}" / f"seed={seed}" / "run.json").read_text())
 
 
+#: The reduced sweep, whose fits the paper's study puts beside its own.
+REDUCED = Path(__file__).resolve().parents[1] / "results" / "reduced_sweep_seeds"
+
+
 def paper(root: Path) -> list[tuple[str, list[str]]]:
     runs = paper_runs(root)
     doc = json.loads((root / "report" / "fits.json").read_text())
+    reduced_fits = REDUCED / "report" / "fits.json"
+    beside = json.loads(reduced_fits.read_text()) if reduced_fits.is_file() else None
     return [
         ("Per radius (each run with its own quoted SEs)", paper_per_run(root, runs)),
         ("Flux decomposition (kg/s, each run's own SEs)", paper_decomposition(runs)),
         ("Seeds at the same radius", seed_agreement(runs)),
         ("Quoted SEs against the scatter across seeds", se_calibration(doc)),
-        ("Fits", fits(doc)),
+        ("Fits (the last column: the reduced sweep, results/reduced_sweep_seeds)", fits(doc, beside, "reduced sweep")),
         ("The paper's claims", verdicts(doc)),
     ]
 
