@@ -109,8 +109,8 @@ def _quality(f: an.Fit) -> str:
 
 def fig2(runs: RunsLike, path: str | Path) -> Path:
     """Paper Fig. 2: (a) v(r) per R with standard errors; (b) the collapse v/v(0) against r/R with
-    the fitted (1 − (r/R)²)^(1/ν_v) and the paper's √(1 − (r/R)²) (Eq. 1); inset: v(0) against
-    √(2gR) with the line v(0) = √(2gR) and its ±10 % band."""
+    the fitted (1 − (r/R)²)^(1/ν_v) and the paper's √(1 − (r/R)²) (Eq. 1); inset, as the paper's:
+    v(0) against R with √(2gR) dashed, its ±10 % band and the fitted c √(2gR)."""
     a = as_analysis(runs)
     fig, (ax1, ax2) = _new(2)
     radii = [p.R for p in a.v_profiles]
@@ -160,22 +160,26 @@ def fig2(runs: RunsLike, path: str | Path) -> Path:
     _panel_tag(ax2, "(b)")
 
     if a.v0_scaling is not None:
+        # As the paper's inset: v(0) against R, with √(2gR) dashed.
         t = a.v0_scaling.tables["per_R"]
         ins = ax2.inset_axes((0.1, 0.1, 0.38, 0.36))
-        s = t["sqrt_2gR"].to_numpy()
-        lo, hi = 0.85 * s.min(), 1.15 * s.max()
-        line = np.array([lo, hi])
-        ins.fill_between(line, 0.9 * line, 1.1 * line, color="0.85", label="±10 %")
-        ins.plot(line, line, "k--", lw=1, label="v(0) = √(2gR)")
+        R_pts = t["R"].to_numpy()
+        rr = np.linspace(0.85 * R_pts.min(), 1.15 * R_pts.max(), 100)
+        free_fall = np.sqrt(2.0 * a.g * rr)
+        ins.fill_between(rr, 0.9 * free_fall, 1.1 * free_fall, color="0.85", label="±10 %")
+        ins.plot(rr, free_fall, "k--", lw=1, label="v(0) = √(2gR)")
         cfit = a.v0_scaling
-        ins.plot(line, cfit["c"] * line, "-", color="tab:red", lw=1,
-                 label=f"c = {_fmt(cfit['c'], cfit.err('c'))}\n{_quality(cfit)}")
-        ins.errorbar(s, t["v0"].to_numpy(), yerr=t["v0_se"].to_numpy(), fmt="o", ms=3, color="k")
-        ins.set_xlim(lo, hi)
-        ins.set_xlabel("√(2gR) (m/s)", fontsize=7)
+        ins.plot(rr, cfit["c"] * free_fall, "-", color="tab:red", lw=1,
+                 label=f"c √(2gR), c = {_fmt(cfit['c'], cfit.err('c'))}\n{_quality(cfit)}")
+        ins.errorbar(R_pts, t["v0"].to_numpy(), yerr=t["v0_se"].to_numpy(), fmt="o", ms=3, color="k")
+        ins.set_xlim(rr[0], rr[-1])
+        # The data in the upper half, the legend below it.
+        lo_y, hi_y = 0.9 * free_fall.min(), 1.1 * free_fall.max()
+        ins.set_ylim(lo_y - 1.1 * (hi_y - lo_y), hi_y)
+        ins.set_xlabel("R (m)", fontsize=7)
         ins.set_ylabel("v(0) (m/s)", fontsize=7)
         ins.tick_params(labelsize=6)
-        ins.legend(fontsize=6, loc="upper left")
+        ins.legend(fontsize=6, loc="lower right")
     return _save(fig, path)
 
 
