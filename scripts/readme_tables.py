@@ -371,6 +371,45 @@ def seed_agreement(runs: pl.DataFrame) -> list[str]:
     return out if len(out) > 2 else []
 
 
+#: The paper's outlet radii, R / r_p from 7 to 13.
+PAPER_RADII = (7.0, 13.0)
+
+
+def saturation(runs: pl.DataFrame) -> list[str]:
+    """How well φ(0)(R) = φ∞ (1 − α e^(−R/β)) is constrained with the paper's radii alone and with
+    every radius (item 4's R = 5 and 15 r_p): the report's analysis (``siloflow.analysis.analyze``,
+    the joint collapse included) redone on each set of runs, with the φ(0)-saturation verdict.
+    Empty when every run is at one of the paper's radii. ``runs`` needs ``R_over_d``, ``path``
+    (the run directories) and ``scene``."""
+    from siloflow import analysis as an
+
+    r = runs["R_over_d"] * 2
+    inside = runs.filter((r >= PAPER_RADII[0] - 1e-9) & (r <= PAPER_RADII[1] + 1e-9))
+    if inside.height == runs.height or inside.height == 0:
+        return []
+    out = [
+        "| radii | runs | φ∞ | α | β / r_p | χ²/dof (dof) | φ∞ known to | R_max / β | saturation verdict |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    lo, hi = float(r.min()), float(r.max())
+    for label, sub in ((f"R = {PAPER_RADII[0]:.0f}–{PAPER_RADII[1]:.0f} r_p (the paper's)", inside), (f"R = {lo:.0f}–{hi:.0f} r_p (all)", runs)):
+        a = an.analyze([an.Run(p) for p in sub["path"].to_list()], groups=sub["scene"].to_list())
+        v = next(x for x in an.verdicts(a) if x.claim == "phi(0) saturates with R")
+        word = "not decided" if v.holds is None else ("holds" if v.holds else "fails")
+        pf = a.phi0_fit
+        if pf is None:
+            out.append(f"| {label} | {sub.height} | not fitted | | | | | | {word}: {v.deviation} |")
+            continue
+        r_p = a.d / 2
+        chi = f"{pf.chi2_dof:.2f} ({pf.dof})" if pf.dof > 0 else "n/a (0 dof)"
+        rel = pf.err("phi_inf") / pf["phi_inf"] if pf["phi_inf"] > 0 else math.inf
+        out.append(
+            f"| {label} | {sub.height} | {pm(pf['phi_inf'], pf.err('phi_inf'))} | {pm(pf['alpha'], pf.err('alpha'))} | "
+            f"{pm(pf['beta'] / r_p, pf.err('beta') / r_p)} | {chi} | {rel:.0%} | {float(sub['R'].max()) / pf['beta']:.2g} | {word} |"
+        )
+    return out
+
+
 def run_json_at(root: Path, scene: str, seed: int) -> dict:
     """A sweep run's run.json, ``runs/scene=<stem>/seed=<seed>/run.json``."""
     return json.loads((root / "runs" / f"scene={scene}" / f"seed={seed}" / "run.json").read_text())
@@ -389,6 +428,7 @@ def paper(root: Path) -> list[tuple[str, list[str]]]:
         ("Per radius (each run with its own quoted SEs)", paper_per_run(root, runs)),
         ("Flux decomposition (kg/s, each run's own SEs)", paper_decomposition(runs)),
         ("Seeds at the same radius", seed_agreement(runs)),
+        ("The φ(0) saturation with and without the radii outside the paper's", saturation(runs)),
         ("Quoted SEs against the scatter across seeds", se_calibration(doc)),
         ("Fits (the last column: the reduced sweep, results/reduced_sweep_seeds)", fits(doc, beside, "reduced sweep")),
         ("The paper's claims", verdicts(doc)),

@@ -29,6 +29,18 @@ MICRO = {
 
 
 @pytest.fixture(scope="session")
+def readme_tables():
+    """``scripts/readme_tables.py``, the script that prints the README's tables, as a module."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("readme_tables", ROOT / "scripts" / "readme_tables.py")
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.fixture(scope="session")
 def micro_silo():
     import siloflow as sf
 

@@ -258,19 +258,7 @@ def test_scenes_that_differ_in_the_discharge_dt_share_a_fill_with_its_own_steps(
     assert a.equals(b)
 
 
-def _readme_tables():
-    """scripts/readme_tables.py, the script that prints the README's tables, as a module."""
-    import importlib.util
-
-    path = Path(__file__).resolve().parents[1] / "scripts" / "readme_tables.py"
-    spec = importlib.util.spec_from_file_location("readme_tables", path)
-    assert spec is not None and spec.loader is not None
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-def test_index_runs_rebuilds_runs_parquet_from_the_run_directories(swept, tmp_path):
+def test_index_runs_rebuilds_runs_parquet_from_the_run_directories(swept, tmp_path, readme_tables):
     """A copy of the sweep's run directories without runs.parquet (a sweep still running, or a
     published part of one) indexed anew: the same rows for the finished runs, a run not yet
     complete left out, a folder that is not a seed refused by name; the report and the paper's
@@ -296,7 +284,7 @@ def test_index_runs_rebuilds_runs_parquet_from_the_run_directories(swept, tmp_pa
     assert res["w_errors"] == "ensemble"
     # The paper's tables: a row per run with its own W ± SE, and the seeds of each scene
     # compared by chi^2 about their weighted mean.
-    rt = _readme_tables()
+    rt = readme_tables
     (copy / "report").mkdir()
     for f in ("sweep.parquet", "fits.json"):
         shutil.copy(tmp_path / "png" / f, copy / "report" / f)

@@ -135,3 +135,25 @@ def test_phi0_with_both_prisms_from_a_published_run():
 def test_phi0_prisms_are_nan_without_the_prism_columns(analyses):
     _, a = analyses["paper"]
     assert a.sweep["phi0_paper"].is_nan().all() and a.sweep["phi0_centred"].is_nan().all()
+
+
+def test_the_saturation_table_refits_phi0_with_and_without_the_extra_radii(tmp_path, readme_tables):
+    """scripts/readme_tables.py's saturation table (item 4: R = 5 and 15 r_p beside the paper's
+    7-13 r_p) on synthetic runs whose φ(0)(R) follows φ∞ (1 − α e^(−R/β)): two rows, each the
+    report's analysis of its own runs, with φ∞ within 3 quoted SEs of the truth, and the wider
+    range of R constraining φ∞ better."""
+    rt = readme_tables
+    ks = (5, 7, 9, 11, 13, 15)
+    dirs = make_sweep(tmp_path, ks)
+    runs = pl.DataFrame({"R_over_d": [k / 2 for k in ks], "R": [k * R_P for k in ks], "path": [str(d) for d in dirs], "scene": [f"R{k:02d}" for k in ks]})
+    assert rt.saturation(runs.filter(pl.col("R_over_d").is_between(3.5, 6.5))) == []  # the paper's radii alone: no table
+    rows = rt.saturation(runs)[2:]
+    assert [r.split(" | ")[0] for r in rows] == ["| R = 7–13 r_p (the paper's)", "| R = 5–15 r_p (all)"]
+    errs = []
+    for row, sub in zip(rows, (runs.filter(pl.col("R_over_d").is_between(3.5, 6.5)), runs)):
+        a = A.analyze([A.Run(p) for p in sub["path"]], groups=sub["scene"].to_list())
+        pf = a.phi0_fit
+        assert row.split(" | ")[2] == rt.pm(pf["phi_inf"], pf.err("phi_inf"))
+        assert abs(pf["phi_inf"] - Truth().phi_inf) < 3 * pf.err("phi_inf")
+        errs.append(pf.err("phi_inf"))
+    assert errs[1] < errs[0]
