@@ -44,9 +44,12 @@
 #                                              with DIR/runs.parquet, the report (DIR/report/) and
 #                                              the README's tables (DIR/tables.md), from the work
 #                                              tree's installed package
+#   bash scripts/paper_study.sh backup         mirrors runs/ outside the work tree (paper and
+#                                              paper-seed do it every 10 min while they run)
+#   bash scripts/paper_study.sh restore        brings runs/ back from that mirror
 #   bash scripts/paper_study.sh status         where each run stands
 #
-# Every command but pin, dt-report and paper-report runs the newest runs/pinned-* build (or
+# Every command but pin, dt-report, paper-report, backup and restore runs the newest runs/pinned-* build (or
 # PINNED=runs/pinned-<short>). fill, dt, dt40 and dt-step take their scenes from that commit
 # where it has them; a scene that came after it (the t_c/40 one), and paper's scenes, are frozen
 # from the work tree on the first call (with the commit they came from). Rerun a command to
@@ -103,6 +106,22 @@ dt_scene() {
         git log -1 --format=%H -- "scenes/$name.toml" > "runs/dt_kn1e8/scenes/$name.commit"
     fi
     echo "$f"
+}
+
+# A mirror of runs/ outside the work tree (SILOFLOW_RUNS_BACKUP, default ~/.cache/siloflow/runs),
+# for a work tree laid anew on the same machine: `restore` brings back what it holds. Files are
+# copied when newer than the mirror's (cp -u); checkpoints are written to a temporary name and
+# renamed, so a copy made while a run writes one is the old checkpoint or the new one, whole.
+BACKUP=${SILOFLOW_RUNS_BACKUP:-$HOME/.cache/siloflow/runs}
+backup() {
+    mkdir -p "$BACKUP"
+    cp -a -u runs/. "$BACKUP/"
+}
+# Mirrors runs/ every 10 minutes while the calling command runs (a background loop that ends
+# with it).
+backup_while_running() {
+    local parent=$$
+    ( while kill -0 "$parent" 2>/dev/null; do sleep 600; kill -0 "$parent" 2>/dev/null && backup; done ) &
 }
 
 # Copies every complete run's small outputs from the sweep root $1 into $2/runs/ (run.json,
@@ -189,6 +208,7 @@ paper)
         fi
     fi
     log_machine runs/paper
+    backup_while_running
     paper_scenes=()
     for r in 07 09 11 13; do paper_scenes+=("runs/paper/scenes/paper_R$r$suffix.toml"); done
     siloflow sweep "${paper_scenes[@]}" --out runs/paper --seed-list 1 \
@@ -217,6 +237,7 @@ paper-seed)
     done
     workers=$(( $# < 2 ? $# : 2 ))
     log_machine runs/paper
+    backup_while_running
     siloflow sweep "${scenes[@]}" --out runs/paper --seed-list "$seed" --workers "$workers" --threads-per-worker 1
     ;;
 dt-report)
@@ -263,6 +284,16 @@ paper-report)
     python3 -m siloflow.report "$out" > "$out/report.log"
     python3 scripts/readme_tables.py "$out" --paper > "$out/tables.md"
     echo "published $(find "$out/runs" -name run.json | wc -l) run(s) into $out; tables in $out/tables.md"
+    ;;
+backup)
+    backup
+    echo "runs/ mirrored into $BACKUP ($(du -sh "$BACKUP" | cut -f1))"
+    ;;
+restore)
+    [ -d "$BACKUP" ] || { echo "no mirror at $BACKUP" >&2; exit 2; }
+    mkdir -p runs
+    cp -a -u "$BACKUP/." runs/
+    echo "restored runs/ from $BACKUP (files newer there than here, or missing here)"
     ;;
 status)
     activate
