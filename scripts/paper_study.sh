@@ -276,10 +276,12 @@ paper-report)
     # runs the report on DIR (DIR/report/: fits.json, sweep.parquet, verdicts.parquet, the
     # figures) and prints the README's tables (scripts/readme_tables.py DIR --paper) into
     # DIR/tables.md. Like dt-report, the analysis runs from the work tree's installed package.
+    # PAPER_RUNS names another sweep root to publish from (the test suite's).
     out=${2:?paper-report needs an output directory}
+    src=${PAPER_RUNS:-runs/paper}
     mkdir -p "$out"
-    publish_runs runs/paper "$out"
-    [ -f runs/paper/scenes/COMMIT ] && cp runs/paper/scenes/COMMIT "$out/SCENES_COMMIT"
+    publish_runs "$src" "$out"
+    if [ -f "$src/scenes/COMMIT" ]; then cp "$src/scenes/COMMIT" "$out/SCENES_COMMIT"; fi
     python3 -c "import sys; from siloflow.sweep import index_runs; print(index_runs(sys.argv[1]).select('scene', 'seed', 'status'))" "$out"
     python3 -m siloflow.report "$out" > "$out/report.log"
     python3 scripts/readme_tables.py "$out" --paper > "$out/tables.md"

@@ -307,3 +307,35 @@ def test_index_runs_rebuilds_runs_parquet_from_the_run_directories(swept, tmp_pa
     shutil.copy(copy / "runs" / "scene=micro" / "seed=1" / "run.json", bad / "run.json")
     with pytest.raises(ValueError, match="seed=x is not a seed"):
         index_runs(copy)
+
+
+def test_paper_report_publishes_a_sweep_root_with_its_report_and_tables(swept, tmp_path):
+    """`scripts/paper_study.sh paper-report DIR`, the paper study's publication step, on the test
+    sweep: the complete runs' small outputs under DIR/runs/ (no checkpoint), DIR/runs.parquet
+    with the finished runs, the report and the README's tables."""
+    import os
+    import subprocess
+
+    root, df = swept
+    src = tmp_path / "src"
+    shutil.copytree(root / "runs", src / "runs")
+    (src / "machines.log").write_text('2026-01-01T00:00:00Z\tpaper 1e-6\tcpu="Test CPU" family 1 model 2, 1000 MHz, 2 logical CPUs\n')
+    out = tmp_path / "published"
+    script = Path(__file__).resolve().parents[1] / "scripts" / "paper_study.sh"
+    res = subprocess.run(
+        ["bash", str(script), "paper-report", str(out)],
+        env={**os.environ, "PAPER_RUNS": str(src)},
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert res.returncode == 0, res.stderr
+    done = df.filter(pl.col("status") == "finished")
+    assert pl.read_parquet(out / "runs.parquet").select("scene", "seed").rows() == done.select("scene", "seed").rows()
+    for r in done.iter_rows(named=True):
+        d = out / "runs" / f"scene={r['scene']}" / f"seed={r['seed']}"
+        assert (d / "run.json").is_file() and (d / "crossings.parquet").is_file()
+        assert not (d / "checkpoint.bin").exists()
+    assert (out / "report" / "fits.json").is_file() and (out / "report" / "fig2.png").is_file()
+    tables = (out / "tables.md").read_text()
+    assert "### Per radius" in tables and "Test CPU family 1 model 2, 2 logical CPUs" in tables
