@@ -328,17 +328,26 @@ def paper_decomposition(runs: pl.DataFrame) -> list[str]:
     weighting + correlation + residual, exactly; the correlation is the term the paper neglects)."""
     out = [
         "| R / r_p | seed | W counted (kg/s) | W_paper (kg/s) | W_centred (kg/s) | position | weighting | correlation | residual "
-        "| W_paper − W counted |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| W_paper − W counted | flags |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in runs.iter_rows(named=True):
         terms = " | ".join(f"{r[f'dec_{t}']:+.2f} ± {r[f'dec_{t}_se']:.2f}" for t in TERMS)
         out.append(
             f"| {r['R_over_d'] * 2:.0f} | {r['seed']} | {pm(r['dec_w_counted'], r['dec_w_counted_se'])} | "
             f"{pm(r['dec_w_paper'], r['dec_w_paper_se'])} | {pm(r['dec_w_centred'], r['dec_w_centred_se'])} | {terms} | "
-            f"{r['dec_w_paper'] - r['dec_w_counted']:+.2f} |"
+            f"{r['dec_w_paper'] - r['dec_w_counted']:+.2f} | {r['flags'] or 'none'} |"
         )
     return out
+
+
+def flagged_note(runs: pl.DataFrame) -> list[str]:
+    """The line under the fits and the verdicts: which of the runs they use carry steadiness
+    flags (docs/physics.md §9), so that no table uses a flagged run without saying so."""
+    flagged = [f"{r['scene']} seed {r['seed']} ({r['flags']})" for r in runs.iter_rows(named=True) if r["flagged"]]
+    if not flagged:
+        return ["", f"None of the {runs.height} runs these use carries a steadiness flag."]
+    return ["", f"Runs these use that carry steadiness flags ({len(flagged)} of {runs.height}): " + "; ".join(flagged) + "."]
 
 
 SEED_QUANTITIES = (("W", "W (kg/s)"), ("v0", "v(0) (m/s)"), ("phi0_paper", "φ(0), paper's prism"), ("phi0_centred", "φ(0), ours"))
@@ -350,8 +359,8 @@ def seed_agreement(runs: pl.DataFrame) -> list[str]:
     runs, χ² = z², z = (x_2 − x_1)/√(SE_1² + SE_2²)). χ²/dof well above 1 says the quoted SEs
     are too small for the run-to-run scatter."""
     out = [
-        "| scene | R / r_p | quantity | seeds | values | difference (last − first) | z | χ²/dof (dof) |",
-        "|---|---|---|---|---|---|---|---|",
+        "| scene | R / r_p | quantity | seeds | values | difference (last − first) | z | χ²/dof (dof) | seeds with flags |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for _, g in runs.group_by(["scene"], maintain_order=True):
         if g.height < 2:
@@ -366,7 +375,7 @@ def seed_agreement(runs: pl.DataFrame) -> list[str]:
             vals = ", ".join(pm(a, b) for a, b in zip(x, se))
             out.append(
                 f"| {g['scene'][0]} | {float(g['R_over_d'][0]) * 2:.0f} | {label} | {', '.join(str(s) for s in g['seed'])} | {vals} | "
-                f"{pm(d, sd)} | {d / sd:+.2f} | {chi2 / (g.height - 1):.2f} ({g.height - 1}) |"
+                f"{pm(d, sd)} | {d / sd:+.2f} | {chi2 / (g.height - 1):.2f} ({g.height - 1}) | {flagged_runs(g)} |"
             )
     return out if len(out) > 2 else []
 
@@ -430,8 +439,8 @@ def paper(root: Path) -> list[tuple[str, list[str]]]:
         ("Seeds at the same radius", seed_agreement(runs)),
         ("The φ(0) saturation with and without the radii outside the paper's", saturation(runs)),
         ("Quoted SEs against the scatter across seeds", se_calibration(doc)),
-        ("Fits (the last column: the reduced sweep, results/reduced_sweep_seeds)", fits(doc, beside, "reduced sweep")),
-        ("The paper's claims", verdicts(doc)),
+        ("Fits (the last column: the reduced sweep, results/reduced_sweep_seeds)", fits(doc, beside, "reduced sweep") + flagged_note(runs)),
+        ("The paper's claims", verdicts(doc) + flagged_note(runs)),
     ]
 
 

@@ -157,3 +157,21 @@ def test_the_saturation_table_refits_phi0_with_and_without_the_extra_radii(tmp_p
         assert abs(pf["phi_inf"] - Truth().phi_inf) < 3 * pf.err("phi_inf")
         errs.append(pf.err("phi_inf"))
     assert errs[1] < errs[0]
+
+
+def test_the_paper_tables_name_the_flagged_runs_they_use(readme_tables):
+    """Every table that uses a run with steadiness flags says so (item 3 of the paper's issue):
+    the line under the fits and the verdicts names each flagged run and its flags."""
+    runs = pl.DataFrame(
+        {
+            "scene": ["paper_R07", "paper_R09", "paper_R11"],
+            "seed": [1, 1, 1],
+            "R_over_d": [3.5, 4.5, 5.5],
+            "flags": ["", "transient_at_bound,window_slope", ""],
+            "flagged": [False, True, False],
+        }
+    )
+    assert readme_tables.flagged_note(runs)[1] == (
+        "Runs these use that carry steadiness flags (1 of 3): paper_R09 seed 1 (transient_at_bound,window_slope)."
+    )
+    assert readme_tables.flagged_note(runs.filter(~pl.col("flagged")))[1] == "None of the 2 runs these use carries a steadiness flag."
