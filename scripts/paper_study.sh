@@ -315,15 +315,17 @@ for d in sorted(pathlib.Path("runs").glob("*/runs/scene=*/seed=*")) + sorted(pat
         print(f"{d}: checkpoint at t = {dr['last_checkpoint']:.3f} s simulated ({dr['phase']}), "
               f"{dr['wall_time']:.0f} s wall, {dr['particle_steps']:.3e} particle-steps")
         # What is left, at the pace so far: the transient runs until the steadiness test passes
-        # or its bound; the sampling at least sampling.min_configurations - 1 snapshot
-        # intervals, at most discharge.duration.
+        # (at the earliest after its 10 flow intervals, docs/physics.md §9) or its bound; the
+        # sampling at least sampling.min_configurations - 1 snapshot intervals, at most
+        # discharge.duration.
         scene = tomllib.loads((d / "scene.toml").read_text()) if (d / "scene.toml").is_file() else None
         t, t0 = dr["last_checkpoint"], dr["t_open"]
         if scene and t > t0 and dr["wall_time"] > 0:
             dis, smp = scene["discharge"], scene["sampling"]
             pace = dr["wall_time"] / (t - t0)  # wall seconds per simulated second
             t_sample = dr["t_sample"]
-            least = (t_sample if t_sample is not None else t) + (smp["min_configurations"] - 1) * smp["snapshot_interval"]
+            earliest_sample = max(t, t0 + 10 * smp["flow_interval"])
+            least = (t_sample if t_sample is not None else earliest_sample) + (smp["min_configurations"] - 1) * smp["snapshot_interval"]
             most = (t_sample if t_sample is not None else t0 + dis["transient"]) + dis["duration"]
             print(f"    {pace / 3600:.1f} h wall per simulated second; left: {max(least - t, 0):.2f} to {max(most - t, 0):.2f} s "
                   f"simulated ({max(least - t, 0) * pace / 3600:.0f} to {max(most - t, 0) * pace / 3600:.0f} h at this pace)")
