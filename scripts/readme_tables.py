@@ -384,14 +384,17 @@ def seed_agreement(runs: pl.DataFrame) -> list[str]:
 PAPER_RADII = (7.0, 13.0)
 
 
-def saturation(runs: pl.DataFrame) -> list[str]:
-    """How well φ(0)(R) = φ∞ (1 − α e^(−R/β)) is constrained with the paper's radii alone and with
-    every radius (item 4's R = 5 and 15 r_p): the report's analysis (``siloflow.analysis.analyze``,
-    the joint collapse included) redone on each set of runs, with the φ(0)-saturation verdict.
-    Empty when every run is at one of the paper's radii. ``runs`` needs ``R_over_d``, ``path``
-    (the run directories) and ``scene``."""
-    from siloflow import analysis as an
+SATURATION_CLAIM = "phi(0) saturates with R"
 
+
+def saturation(runs: pl.DataFrame, doc: dict | None = None) -> list[str]:
+    """How well φ(0)(R) = φ∞ (1 − α e^(−R/β)) is constrained with the paper's radii alone and with
+    every radius (item 4's R = 5 and 15 r_p), with the φ(0)-saturation verdict of each. The
+    paper's radii: the report's analysis (``siloflow.analysis.analyze``, the joint collapse
+    included) redone on those runs alone. Every radius: the report's own fit and verdict, read
+    from ``doc`` (its ``fits.json``, made from the same runs) where given, else redone likewise.
+    Empty when every run is at one of the paper's radii. ``runs`` needs ``R_over_d``, ``R``,
+    ``path`` (the run directories) and ``scene``."""
     r = runs["R_over_d"] * 2
     inside = runs.filter((r >= PAPER_RADII[0] - 1e-9) & (r <= PAPER_RADII[1] + 1e-9))
     if inside.height == runs.height or inside.height == 0:
@@ -401,22 +404,40 @@ def saturation(runs: pl.DataFrame) -> list[str]:
         "|---|---|---|---|---|---|---|---|---|",
     ]
     lo, hi = float(r.min()), float(r.max())
-    for label, sub in ((f"R = {PAPER_RADII[0]:.0f}–{PAPER_RADII[1]:.0f} r_p (the paper's)", inside), (f"R = {lo:.0f}–{hi:.0f} r_p (all)", runs)):
-        a = an.analyze([an.Run(p) for p in sub["path"].to_list()], groups=sub["scene"].to_list())
-        v = next(x for x in an.verdicts(a) if x.claim == "phi(0) saturates with R")
-        word = "not decided" if v.holds is None else ("holds" if v.holds else "fails")
-        pf = a.phi0_fit
-        if pf is None:
-            out.append(f"| {label} | {sub.height} | not fitted | | | | | | {word}: {v.deviation} |")
-            continue
-        r_p = a.d / 2
-        chi = f"{pf.chi2_dof:.2f} ({pf.dof})" if pf.dof > 0 else "n/a (0 dof)"
-        rel = pf.err("phi_inf") / pf["phi_inf"] if pf["phi_inf"] > 0 else math.inf
-        out.append(
-            f"| {label} | {sub.height} | {pm(pf['phi_inf'], pf.err('phi_inf'))} | {pm(pf['alpha'], pf.err('alpha'))} | "
-            f"{pm(pf['beta'] / r_p, pf.err('beta') / r_p)} | {chi} | {rel:.0%} | {float(sub['R'].max()) / pf['beta']:.2g} | {word} |"
-        )
+    sets = ((f"R = {PAPER_RADII[0]:.0f}–{PAPER_RADII[1]:.0f} r_p (the paper's)", inside), (f"R = {lo:.0f}–{hi:.0f} r_p (all)", runs))
+    for label, sub in sets:
+        if sub is runs and doc is not None and "verdicts" in doc:
+            v = next(x for x in doc["verdicts"] if x["claim"] == SATURATION_CLAIM)
+            fit, d = doc["fits"].get("phi0_of_R"), doc["constants"]["d"]
+        else:
+            fit, v, d = _saturation_fit(sub)
+        out.append(_saturation_row(label, sub.height, fit, v["holds"], v["deviation"], d / 2, float(sub["R"].max())))
     return out
+
+
+def _saturation_fit(sub: pl.DataFrame) -> tuple[dict | None, dict, float]:
+    """The report's φ(0)(R) fit (``FitResult.to_dict`` form, None where not fitted), saturation
+    verdict (``Verdict.to_dict`` form) and grain diameter (m) for the runs ``sub``."""
+    from siloflow import analysis as an
+
+    a = an.analyze([an.Run(p) for p in sub["path"].to_list()], groups=sub["scene"].to_list())
+    v = next(x for x in an.verdicts(a) if x.claim == SATURATION_CLAIM)
+    return (None if a.phi0_fit is None else a.phi0_fit.to_dict()), v.to_dict(), a.d
+
+
+def _saturation_row(label: str, n: int, fit: dict | None, holds: bool | None, deviation: str, r_p: float, r_max: float) -> str:
+    """One row of :func:`saturation`; ``r_p`` the grain radius and ``r_max`` the largest outlet
+    radius (m)."""
+    word = "not decided" if holds is None else ("holds" if holds else "fails")
+    if fit is None:
+        return f"| {label} | {n} | not fitted | | | | | | {word}: {deviation} |"
+    p, e, dof = fit["params"], {k: math.nan if x is None else x for k, x in fit["errors"].items()}, int(fit["dof"])
+    chi = f"{fit['chi2_dof']:.2f} ({dof})" if dof > 0 else "n/a (0 dof)"
+    rel = e["phi_inf"] / p["phi_inf"] if p["phi_inf"] > 0 else math.inf
+    return (
+        f"| {label} | {n} | {pm(p['phi_inf'], e['phi_inf'])} | {pm(p['alpha'], e['alpha'])} | "
+        f"{pm(p['beta'] / r_p, e['beta'] / r_p)} | {chi} | {rel:.0%} | {r_max / p['beta']:.2g} | {word} |"
+    )
 
 
 def run_json_at(root: Path, scene: str, seed: int) -> dict:
@@ -437,7 +458,7 @@ def paper(root: Path) -> list[tuple[str, list[str]]]:
         ("Per radius (each run with its own quoted SEs)", paper_per_run(root, runs)),
         ("Flux decomposition (kg/s, each run's own SEs)", paper_decomposition(runs)),
         ("Seeds at the same radius", seed_agreement(runs)),
-        ("The φ(0) saturation with and without the radii outside the paper's", saturation(runs)),
+        ("The φ(0) saturation with and without the radii outside the paper's", saturation(runs, doc)),
         ("Quoted SEs against the scatter across seeds", se_calibration(doc)),
         ("Fits (the last column: the reduced sweep, results/reduced_sweep_seeds)", fits(doc, beside, "reduced sweep") + flagged_note(runs)),
         ("The paper's claims", verdicts(doc) + flagged_note(runs)),

@@ -3,7 +3,10 @@ power laws behind two of them, and the mean φ over the outlet."""
 
 from __future__ import annotations
 
+import io
+import json
 import math
+from pathlib import Path
 
 import numpy as np
 import polars as pl
@@ -118,8 +121,6 @@ def test_compare_is_two_se_and_refuses_an_unknown_error():
 
 
 def test_phi0_with_both_prisms_from_a_published_run():
-    from pathlib import Path
-
     d = Path(__file__).resolve().parents[1] / "results/paper/dt/runs/scene=stiff_R06_dt1e-6/seed=5"
     run = A.Run(d)
     p = run.phi0_prisms()
@@ -157,6 +158,12 @@ def test_the_saturation_table_refits_phi0_with_and_without_the_extra_radii(tmp_p
         assert abs(pf["phi_inf"] - Truth().phi_inf) < 3 * pf.err("phi_inf")
         errs.append(pf.err("phi_inf"))
     assert errs[1] < errs[0]
+    # The all-radii row read from the report's fits.json is the row redone from the runs.
+    from siloflow.report import report
+
+    doc = report(dirs, tmp_path / "report", stream=io.StringIO())
+    doc = json.loads(Path(doc["files"]["fits"]).read_text())
+    assert rt.saturation(runs, doc) == rt.saturation(runs)
 
 
 def test_the_paper_tables_name_the_flagged_runs_they_use(readme_tables):
