@@ -300,7 +300,7 @@ restore)
 status)
     activate
     python - <<'PY'
-import json, pathlib, tomllib
+import json, math, pathlib, tomllib
 for d in sorted(pathlib.Path("runs").glob("*/runs/scene=*/seed=*")) + sorted(pathlib.Path("runs/paper/fills").glob("*")):
     j = d / ("run.json" if (d / "run.json").is_file() else "fill.json")
     if j.is_file():
@@ -329,6 +329,18 @@ for d in sorted(pathlib.Path("runs").glob("*/runs/scene=*/seed=*")) + sorted(pat
             most = (t_sample if t_sample is not None else t0 + dis["transient"]) + dis["duration"]
             print(f"    {pace / 3600:.1f} h wall per simulated second; left: {max(least - t, 0):.2f} to {max(most - t, 0):.2f} s "
                   f"simulated ({max(least - t, 0) * pace / 3600:.0f} to {max(most - t, 0) * pace / 3600:.0f} h at this pace)")
+            # The flow so far: the net mass through the outlet plane (downward crossings minus
+            # upward ones, each a grain's mass) in every complete flow interval since the opening.
+            dt_f = smp["flow_interval"]
+            m = scene["material"]["density"] * 4.0 / 3.0 * math.pi * scene["particles"]["radius"] ** 3
+            n = int((t - t0) / dt_f + 1e-9)
+            w = [0.0] * n
+            for c in dr["crossings"]:  # [time, id, x, y, r, vx, vy, vz, direction]
+                k = int((c[0] - t0) / dt_f)
+                if k < n:
+                    w[k] += c[8] * m / dt_f
+            if n:
+                print(f"    flow so far, kg/s per {dt_f:g} s interval since the opening: " + " ".join(f"{x:.1f}" for x in w))
     else:
         print(f"{d}: started, no checkpoint yet")
 PY
