@@ -47,9 +47,11 @@
 #   bash scripts/paper_study.sh backup         mirrors runs/ outside the work tree (paper and
 #                                              paper-seed do it every 10 min while they run)
 #   bash scripts/paper_study.sh restore        brings runs/ back from that mirror
-#   bash scripts/paper_study.sh status         where each run stands
+#   bash scripts/paper_study.sh status [ROOT...]
+#                                              where each run and fill of the sweep roots stands
+#                                              (default: every runs/*/ holding runs)
 #
-# Every command but pin, dt-report, paper-report, backup and restore runs the newest runs/pinned-* build (or
+# Every command but pin, dt-report, paper-report, backup, restore and status runs the newest runs/pinned-* build (or
 # PINNED=runs/pinned-<short>). fill, dt, dt40 and dt-step take their scenes from that commit
 # where it has them; a scene that came after it (the t_c/40 one), and paper's scenes, are frozen
 # from the work tree on the first call (with the commit they came from). Rerun a command to
@@ -298,17 +300,21 @@ restore)
     echo "restored runs/ from $BACKUP (files newer there than here, or missing here)"
     ;;
 status)
-    activate
-    python - <<'PY'
-import json, math, pathlib, tomllib
-for d in sorted(pathlib.Path("runs").glob("*/runs/scene=*/seed=*")) + sorted(pathlib.Path("runs/paper/fills").glob("*")):
+    # Sweep roots to look into (default: every one under runs/); only the Python of the work tree
+    # is needed (msgpack comes with dask's distributed).
+    shift
+    python3 - "$@" <<'PY'
+import json, math, pathlib, sys, tomllib
+roots = [pathlib.Path(a) for a in sys.argv[1:]] or sorted(p.parent for p in pathlib.Path("runs").glob("*/runs"))
+for d in [d for r in roots for d in sorted(r.glob("runs/scene=*/seed=*")) + sorted(r.glob("fills/*"))]:
     j = d / ("run.json" if (d / "run.json").is_file() else "fill.json")
-    if j.is_file():
+    # A run stopped early (run --until) has a run.json that is not complete beside its checkpoint.
+    done = j.is_file() and (json.loads(j.read_text()).get("complete", True) or not (d / "checkpoint.bin").is_file())
+    if done:
         s = json.loads(j.read_text())
         print(f"{d}: {s.get('status')}, t = {s.get('simulated_time_s'):.3f} s simulated, {s.get('wall_time_s'):.0f} s wall")
     elif (d / "checkpoint.bin").is_file():
-        # The checkpoint: the magic, the format (u32), one MessagePack document {driver, engine}
-        # (msgpack comes with dask's distributed).
+        # The checkpoint: the magic, the format (u32), one MessagePack document {driver, engine}.
         import msgpack
         doc = msgpack.unpackb((d / "checkpoint.bin").read_bytes()[23:], raw=False, strict_map_key=False)
         dr = doc["driver"]
@@ -320,9 +326,11 @@ for d in sorted(pathlib.Path("runs").glob("*/runs/scene=*/seed=*")) + sorted(pat
         # discharge.duration.
         scene = tomllib.loads((d / "scene.toml").read_text()) if (d / "scene.toml").is_file() else None
         t, t0 = dr["last_checkpoint"], dr["t_open"]
-        if scene and t > t0 and dr["wall_time"] > 0:
+        # The discharge's own wall time: a run that made its own fill counts it in wall_time.
+        wall = dr["log"]["wall_transient_s"] + dr["log"]["wall_sampling_s"]
+        if scene and t > t0 and wall > 0:
             dis, smp = scene["discharge"], scene["sampling"]
-            pace = dr["wall_time"] / (t - t0)  # wall seconds per simulated second
+            pace = wall / (t - t0)  # wall seconds per simulated second of discharge
             t_sample = dr["t_sample"]
             earliest_sample = max(t, t0 + 10 * smp["flow_interval"])
             least = (t_sample if t_sample is not None else earliest_sample) + (smp["min_configurations"] - 1) * smp["snapshot_interval"]

@@ -339,3 +339,34 @@ def test_paper_report_publishes_a_sweep_root_with_its_report_and_tables(swept, t
     assert (out / "report" / "fits.json").is_file() and (out / "report" / "fig2.png").is_file()
     tables = (out / "tables.md").read_text()
     assert "### Per radius" in tables and "Test CPU family 1 model 2, 2 logical CPUs" in tables
+
+
+def test_paper_study_status_reads_a_checkpoint_and_the_flow_since_the_opening(micro_silo, tmp_path):
+    """`scripts/paper_study.sh status ROOT` on a run stopped mid-discharge (`run --until`): the
+    simulated time, phase and particle-steps of its checkpoint, and the net mass flow in every
+    complete flow interval since the opening, which must be the one counted from the run's own
+    crossings table (downward minus upward crossings, each a grain's mass, per interval)."""
+    import math
+    import subprocess
+
+    root = tmp_path / "root"
+    d = root / "runs" / "scene=micro" / "seed=1"
+    part = micro_silo.run(until=0.8, out=d)
+    assert not part.complete and (d / "checkpoint.bin").is_file()
+    script = Path(__file__).resolve().parents[1] / "scripts" / "paper_study.sh"
+    res = subprocess.run(["bash", str(script), "status", str(root)], capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr
+    lines = res.stdout.splitlines()
+    summary = json.loads((d / "run.json").read_text())
+    head = f"{d}: checkpoint at t = {summary['simulated_time_s']:.3f} s simulated (Sampling)"
+    assert lines[0].startswith(head) and f"{summary['particle_steps']:.3e} particle-steps" in lines[0]
+    sc = micro_silo.scene
+    dt_f = sc["sampling"]["flow_interval"]
+    m = sc["material"]["density"] * 4.0 / 3.0 * math.pi * sc["particles"]["radius"] ** 3
+    t0 = summary["t_open_s"]
+    n = int((summary["simulated_time_s"] - t0) / dt_f + 1e-9)
+    assert n >= 2
+    c = pl.read_parquet(d / "crossings.parquet").with_columns(k=((pl.col("time") - t0) / dt_f).floor().cast(pl.Int64))
+    net = dict(c.group_by("k").agg(pl.col("direction").cast(pl.Int64).sum()).rows())
+    expected = " ".join(f"{net.get(k, 0) * m / dt_f:.1f}" for k in range(n))
+    assert lines[2] == f"    flow so far, kg/s per {dt_f:g} s interval since the opening: {expected}"
