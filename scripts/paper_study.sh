@@ -309,9 +309,8 @@ roots = [pathlib.Path(a) for a in sys.argv[1:]] or sorted(p.parent for p in path
 for d in [d for r in roots for d in sorted(r.glob("runs/scene=*/seed=*")) + sorted(r.glob("fills/*"))]:
     j = d / ("run.json" if (d / "run.json").is_file() else "fill.json")
     # A run stopped early (run --until) has a run.json that is not complete beside its checkpoint.
-    done = j.is_file() and (json.loads(j.read_text()).get("complete", True) or not (d / "checkpoint.bin").is_file())
-    if done:
-        s = json.loads(j.read_text())
+    s = json.loads(j.read_text()) if j.is_file() else None
+    if s is not None and (s.get("complete", True) or not (d / "checkpoint.bin").is_file()):
         print(f"{d}: {s.get('status')}, t = {s.get('simulated_time_s'):.3f} s simulated, {s.get('wall_time_s'):.0f} s wall")
     elif (d / "checkpoint.bin").is_file():
         # The checkpoint: the magic, the format (u32), one MessagePack document {driver, engine}.
