@@ -348,6 +348,11 @@ for d in [d for r in roots for d in sorted(r.glob("runs/scene=*/seed=*")) + sort
                     w[k] += c[8] * m / dt_f
             if n:
                 print(f"    flow so far, kg/s per {dt_f:g} s interval since the opening: " + " ".join(f"{x:.1f}" for x in w))
+            # How the transient ended (the online steadiness test or its bound), and the packing
+            # snapshots taken since, against the sampling's minimum.
+            if dr["log"]["transient"] is not None:
+                print(f"    transient: {dr['log']['transient']}; {len(dr['snapshots'])} packing snapshot(s) "
+                      f"of at least {smp['min_configurations']}")
     else:
         print(f"{d}: started, no checkpoint yet")
 PY

@@ -343,9 +343,10 @@ def test_paper_report_publishes_a_sweep_root_with_its_report_and_tables(swept, t
 
 def test_paper_study_status_reads_a_checkpoint_and_the_flow_since_the_opening(micro_silo, tmp_path):
     """`scripts/paper_study.sh status ROOT` on a run stopped mid-discharge (`run --until`): the
-    simulated time, phase and particle-steps of its checkpoint, and the net mass flow in every
+    simulated time, phase and particle-steps of its checkpoint; the net mass flow in every
     complete flow interval since the opening, which must be the one counted from the run's own
-    crossings table (downward minus upward crossings, each a grain's mass, per interval)."""
+    crossings table (downward minus upward crossings, each a grain's mass, per interval); and how
+    the transient ended, with the packing snapshots taken since."""
     import math
     import subprocess
 
@@ -370,3 +371,11 @@ def test_paper_study_status_reads_a_checkpoint_and_the_flow_since_the_opening(mi
     net = dict(c.group_by("k").agg(pl.col("direction").cast(pl.Int64).sum()).rows())
     expected = " ".join(f"{net.get(k, 0) * m / dt_f:.1f}" for k in range(n))
     assert lines[2] == f"    flow so far, kg/s per {dt_f:g} s interval since the opening: {expected}"
+    # How the transient ended, as the run.json records it, and the packing snapshots taken so far
+    # (those of the partial packing table) against the sampling's minimum.
+    snapshots = pl.read_parquet(d / "packing.parquet")["snapshot"].n_unique()
+    assert snapshots >= 2
+    assert lines[3] == (
+        f"    transient: {summary['phases']['transient_ended_by']}; {snapshots} packing snapshot(s) "
+        f"of at least {sc['sampling']['min_configurations']}"
+    )
